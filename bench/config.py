@@ -1,0 +1,302 @@
+"""Study configuration: TOML -> frozen, validated dataclasses. Nothing else reads TOML.
+
+Every field is checked before any work starts; a bad one raises :class:`ConfigError` naming the
+field, the value and the rule. See ``configs/fig1.toml`` for the schema.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .signals import Mode, SignalModel
+
+#: Version of the stored per-realisation work and tables; part of the config hash, so work
+#: stored by an incompatible version is never mixed in.
+FORMAT_VERSION = 1
+
+METHODS = ("era", "mstd")
+FREQUENCY_UNITS = ("rad/s", "Hz")
+DEFAULT_CHUNK = 250
+
+
+class ConfigError(ValueError):
+    """A config field or option has a bad value. ``str()`` is the one-line user message."""
+
+    def __init__(self, field: str, value: Any, rule: str, source: str | None = None):
+        self.field, self.value, self.rule, self.source = field, value, rule, source
+        where = f"{source}: " if source else ""
+        super().__init__(f"{where}{field} = {value!r}: {rule}")
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """The Monte Carlo grid: column counts x SNRs, ``realisations`` noise draws from ``seed``."""
+
+    columns: tuple[int, ...]
+    snr_db: tuple[float, ...]
+    realisations: int
+    seed: int
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Which estimators run, at which model order (twice the number of modes sought)."""
+
+    methods: tuple[str, ...]
+    order: int
+
+
+@dataclass(frozen=True)
+class Run:
+    """Execution settings; they never change a result."""
+
+    jobs: int = 2
+    chunk: int = DEFAULT_CHUNK
+
+
+@dataclass(frozen=True)
+class Config:
+    """A validated study."""
+
+    name: str
+    signal: SignalModel
+    sweep: Sweep
+    estimate: Estimate
+    run: Run
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved config as plain data (TOML/JSON-able)."""
+        d = dataclasses.asdict(self)
+        d["signal"]["modes"] = [dict(m) for m in d["signal"]["modes"]]
+        for sec in ("sweep", "estimate"):
+            d[sec] = {k: list(v) if isinstance(v, tuple) else v for k, v in d[sec].items()}
+        return d
+
+    def study_hash(self) -> str:
+        """Hash of everything that determines the results (not ``[run]``) and the format."""
+        d = self.to_dict()
+        del d["run"]
+        d["format_version"] = FORMAT_VERSION
+        blob = json.dumps(d, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _unknown(table: dict, allowed: tuple[str, ...], prefix: str, source: str | None) -> None:
+    for key in table:
+        if key not in allowed:
+            hint = difflib.get_close_matches(key, allowed, n=1)
+            rule = f"unknown key; expected one of {', '.join(allowed)}"
+            if hint:
+                rule += f" (did you mean {hint[0]!r}?)"
+            raise ConfigError(prefix + key, table[key], rule, source)
+
+
+def _table(doc: dict, key: str, source: str | None, required: bool = True) -> dict:
+    if key not in doc:
+        if required:
+            raise ConfigError(key, None, "missing table", source)
+        return {}
+    if not isinstance(doc[key], dict):
+        raise ConfigError(key, doc[key], "must be a table", source)
+    return doc[key]
+
+
+def _int(v: Any, field: str, source: str | None, lo: int | None = None) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ConfigError(field, v, "must be an integer", source)
+    if lo is not None and v < lo:
+        raise ConfigError(field, v, f"must be >= {lo}", source)
+    return v
+
+
+def _float(v: Any, field: str, source: str | None) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ConfigError(field, v, "must be a number", source)
+    if not math.isfinite(v):
+        raise ConfigError(field, v, "must be finite", source)
+    return float(v)
+
+
+def _required(table: dict, key: str, prefix: str, source: str | None) -> Any:
+    if key not in table:
+        raise ConfigError(prefix + key, None, "missing", source)
+    return table[key]
+
+
+def _no_duplicates(values: tuple, field: str, source: str | None) -> None:
+    seen = set()
+    for v in values:
+        if v in seen:
+            raise ConfigError(field, list(values), f"duplicate value {v!r}", source)
+        seen.add(v)
+
+
+def _modes(raw: Any, unit: str, dt: float, source: str | None) -> tuple[Mode, ...]:
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError("signal.modes", raw, "must be a non-empty list of tables", source)
+    nyquist = math.pi / dt if unit == "rad/s" else 0.5 / dt
+    modes = []
+    for i, m in enumerate(raw):
+        p = f"signal.modes[{i}]."
+        if not isinstance(m, dict):
+            raise ConfigError(p[:-1], m, "must be a table {amplitude, frequency, damping}", source)
+        _unknown(m, ("amplitude", "frequency", "damping"), p, source)
+        a = _float(_required(m, "amplitude", p, source), p + "amplitude", source)
+        f = _float(_required(m, "frequency", p, source), p + "frequency", source)
+        z = _float(_required(m, "damping", p, source), p + "damping", source)
+        if a == 0:
+            raise ConfigError(p + "amplitude", a, "must be non-zero", source)
+        if not 0 < f < nyquist:
+            raise ConfigError(
+                p + "frequency", f, f"must be in (0, Nyquist = {nyquist:g} {unit}) for dt={dt:g}",
+                source,
+            )
+        if not 0 <= z < 1:
+            raise ConfigError(p + "damping", z, "must satisfy 0 <= damping < 1", source)
+        modes.append(Mode(a, f, z))
+    return tuple(modes)
+
+
+def _columns(raw: Any, source: str | None) -> tuple[int, ...]:
+    field = "sweep.columns"
+    if isinstance(raw, dict):
+        _unknown(raw, ("start", "stop", "step"), field + ".", source)
+        start = _int(_required(raw, "start", field + ".", source), field + ".start", source, 1)
+        stop = _int(_required(raw, "stop", field + ".", source), field + ".stop", source, 1)
+        step = _int(raw.get("step", 1), field + ".step", source, 1)
+        if stop < start:
+            raise ConfigError(field + ".stop", stop, f"must be >= start = {start}", source)
+        return tuple(range(start, stop + 1, step))
+    if isinstance(raw, list) and raw:
+        cols = tuple(_int(v, f"{field}[{i}]", source, 1) for i, v in enumerate(raw))
+        _no_duplicates(cols, field, source)
+        return cols
+    raise ConfigError(field, raw, "must be {start, stop, step} or a non-empty list", source)
+
+
+def parse_config(doc: dict, source: str | None = None) -> Config:
+    """Validate a config document (as read from TOML) and build a :class:`Config`.
+
+    Raises
+    ------
+    ConfigError
+        On the first bad field, naming it, its value and the rule.
+    """
+    if not isinstance(doc, dict):
+        raise ConfigError("<document>", doc, "must be a table", source)
+    _unknown(doc, ("name", "signal", "sweep", "estimate", "run"), "", source)
+    name = _required(doc, "name", "", source)
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name):
+        raise ConfigError("name", name, "must be letters, digits, '.', '_' or '-'", source)
+
+    sig = _table(doc, "signal", source)
+    _unknown(sig, ("samples", "dt", "frequency_unit", "modes"), "signal.", source)
+    samples = _int(_required(sig, "samples", "signal.", source), "signal.samples", source, 4)
+    dt = _float(_required(sig, "dt", "signal.", source), "signal.dt", source)
+    if dt <= 0:
+        raise ConfigError("signal.dt", dt, "must be > 0 (seconds)", source)
+    unit = sig.get("frequency_unit", "rad/s")
+    if unit not in FREQUENCY_UNITS:
+        raise ConfigError("signal.frequency_unit", unit, 'must be "rad/s" or "Hz"', source)
+    modes = _modes(_required(sig, "modes", "signal.", source), unit, dt, source)
+    signal = SignalModel(modes, dt, samples, unit)
+
+    sw = _table(doc, "sweep", source)
+    _unknown(sw, ("columns", "snr_db", "realisations", "seed"), "sweep.", source)
+    columns = _columns(_required(sw, "columns", "sweep.", source), source)
+    snr_raw = _required(sw, "snr_db", "sweep.", source)
+    if isinstance(snr_raw, int | float) and not isinstance(snr_raw, bool):
+        snr_raw = [snr_raw]
+    if not isinstance(snr_raw, list) or not snr_raw:
+        raise ConfigError("sweep.snr_db", snr_raw, "must be a non-empty list of numbers", source)
+    snr = tuple(_float(v, f"sweep.snr_db[{i}]", source) for i, v in enumerate(snr_raw))
+    _no_duplicates(snr, "sweep.snr_db", source)
+    reals = _int(_required(sw, "realisations", "sweep.", source), "sweep.realisations", source, 1)
+    seed = _int(_required(sw, "seed", "sweep.", source), "sweep.seed", source, 0)
+
+    est = _table(doc, "estimate", source, required=False)
+    _unknown(est, ("methods", "order"), "estimate.", source)
+    methods_raw = est.get("methods", list(METHODS))
+    if not isinstance(methods_raw, list) or not methods_raw:
+        raise ConfigError("estimate.methods", methods_raw, "must be a non-empty list", source)
+    for i, m in enumerate(methods_raw):
+        if m not in METHODS:
+            hint = difflib.get_close_matches(str(m), METHODS, n=1)
+            rule = f"unknown method; known: {', '.join(METHODS)}"
+            if hint:
+                rule += f" (did you mean {hint[0]!r}?)"
+            raise ConfigError(f"estimate.methods[{i}]", m, rule, source)
+    methods = tuple(methods_raw)
+    _no_duplicates(methods, "estimate.methods", source)
+    order = _int(est.get("order", 2 * len(modes)), "estimate.order", source, 2)
+    if order % 2:
+        raise ConfigError("estimate.order", order, "must be even (complex-conjugate pairs)", source)
+    for c in columns:
+        rows = samples - c
+        if min(rows, c) < order:
+            raise ConfigError(
+                "sweep.columns", c,
+                f"leaves H1 {rows} x {c} for samples={samples}; both sides must be >= "
+                f"order={order}",
+                source,
+            )
+
+    run = _table(doc, "run", source, required=False)
+    _unknown(run, ("jobs", "chunk"), "run.", source)
+    jobs = _int(run.get("jobs", 2), "run.jobs", source, 1)
+    chunk = _int(run.get("chunk", DEFAULT_CHUNK), "run.chunk", source, 1)
+
+    return Config(
+        name=name,
+        signal=signal,
+        sweep=Sweep(columns, snr, reals, seed),
+        estimate=Estimate(methods, order),
+        run=Run(jobs, chunk),
+    )
+
+
+def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> Config:
+    """Read and validate a TOML config, applying dotted-key ``overrides`` first.
+
+    Parameters
+    ----------
+    path : str or Path
+    overrides : dict, optional
+        ``{"sweep.realisations": 10, ...}``; ``None`` values are ignored.
+
+    Raises
+    ------
+    ConfigError
+        For an unreadable file, a TOML syntax error or any bad field.
+    """
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError("<file>", source, f"cannot be read ({exc.__class__.__name__})") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("<file>", source, f"is not valid TOML ({exc})") from None
+    for key, value in (overrides or {}).items():
+        if value is None:
+            continue
+        table, _, leaf = key.rpartition(".")
+        target = doc.setdefault(table, {}) if table else doc
+        if not isinstance(target, dict):
+            raise ConfigError(table, target, "must be a table", source)
+        target[leaf] = value
+    return parse_config(doc, source)

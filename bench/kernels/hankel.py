@@ -1,0 +1,67 @@
+"""Hankel matrices of sampled responses: the one place the convention lives.
+
+Convention (spec §3)
+--------------------
+For a record ``y_0 .. y_{N-1}`` and a column count ``c`` (the columns of ERA's ``H1``):
+
+* ``r = N - c`` rows;
+* the data Hankel matrix ``H`` is ``r x (c + 1)`` with ``H[i, j] = y[i + j]``, so it uses
+  every sample from ``y_0`` (sample 0 included) to ``y_{N-1}`` exactly once on its last
+  anti-diagonal;
+* ``H1 = H[:, :c]`` (drop the last column) and ``H2 = H[:, 1:]`` (drop the first), so ``H2``
+  is ``H1`` shifted by one sample. At ``c = N / 2`` ``H1`` is square.
+
+All functions take a leading batch axis (or several): ``y`` has shape ``(..., N)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+
+def check_columns(samples: int, columns: int, order: int) -> None:
+    """Raise ``ValueError`` unless ``columns`` leaves ``H1`` at least ``order`` rows and columns.
+
+    Parameters
+    ----------
+    samples : int
+        Record length ``N``.
+    columns : int
+        Column count ``c`` of ``H1``.
+    order : int
+        Model order ``n`` (number of retained singular values).
+    """
+    rows = samples - columns
+    if columns < order or rows < order:
+        raise ValueError(
+            f"columns={columns} with samples={samples} gives H1 of {rows} x {columns}; "
+            f"both sides must be at least order={order}"
+        )
+
+
+def hankel(y: np.ndarray, columns: int) -> np.ndarray:
+    """Data Hankel matrix ``H`` (``r x (c+1)``, ``H[i, j] = y[i+j]``) as a read-only view.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled responses (any units); the last axis is time.
+    columns : int
+        Column count ``c`` of ``H1``; ``H`` has ``c + 1`` columns and ``N - c`` rows.
+
+    Returns
+    -------
+    ndarray, shape (..., N - c, c + 1)
+        A strided view (no copy) of ``y``.
+    """
+    y = np.asarray(y)
+    n = y.shape[-1]
+    if not 1 <= columns < n:
+        raise ValueError(f"columns={columns} must be in 1 .. {n - 1} for {n} samples")
+    return sliding_window_view(y, columns + 1, axis=-1)
+
+
+def split_shifted(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(H1, H2)``: ``H`` without its last column and without its first column."""
+    return h[..., :, :-1], h[..., :, 1:]

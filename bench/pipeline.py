@@ -1,0 +1,114 @@
+"""A study from validated config to finished run directory: sweep, store, tables, figures.
+
+The glue between :mod:`bench.sweep` (compute), :mod:`bench.store` (files), :mod:`bench.stats`
+(tables) and :mod:`bench.plotting` (figures); the CLI calls only this and reports.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from . import plotting, stats
+from .config import Config
+from .store import DIFFERENCES, SUMMARY, RunStore, StoreError, utc_now
+from .sweep import UnitResult, assemble, execute, plan
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What a finished run reports: where it is, how much was resumed, how many failures."""
+
+    out: Path
+    units: int
+    resumed: int
+    estimates: int
+    failures: int
+    figures: list[Path]
+
+
+def run_study(
+    config: Config,
+    out: Path,
+    *,
+    jobs: int,
+    force: bool = False,
+    command: str | None = None,
+    on_progress: Callable[[int], None] | None = None,
+    on_start: Callable[[int], None] | None = None,
+) -> RunOutcome:
+    """Run (or resume) ``config`` into ``out`` and write tables, figures and manifest.
+
+    Parameters
+    ----------
+    config : Config
+    out : Path
+        Run directory; finished work units already stored there for the same study are reused.
+    jobs : int
+        Worker processes.
+    force : bool
+        Discard whatever the directory holds and start afresh.
+    command : str, optional
+        The command line, recorded in the manifest.
+    on_start, on_progress : callable, optional
+        Told the number of units still to compute, then 1 per finished unit.
+    """
+    store = RunStore(out, config)
+    manifest = store.open(force=force, command=command)
+    units = plan(config)
+    results: list[UnitResult] = []
+    todo = []
+    for unit in units:
+        stored = store.load_unit(unit)
+        if stored is None:
+            todo.append(unit)
+        else:
+            results.append(stored)
+    resumed = len(results)
+    if on_start:
+        on_start(len(todo))
+
+    def finished(res: UnitResult) -> None:
+        store.save_unit(res)
+        results.append(res)
+        if on_progress:
+            on_progress(1)
+
+    execute(config, todo, jobs, finished)
+    sweep = assemble(config, results)
+    summary = stats.summary_table(config, sweep)
+    differences = stats.differences_table(summary)
+    store.write_tables({SUMMARY: summary, DIFFERENCES: differences})
+    figures = render(out, config.name)
+    manifest.update(
+        finished_utc=utc_now(),
+        status="complete",
+        units=len(units),
+        resumed_units=resumed,
+        jobs=jobs,
+        failures=int(summary.failures.sum()),
+    )
+    store.write_manifest(manifest)
+    return RunOutcome(
+        out=Path(out),
+        units=len(units),
+        resumed=resumed,
+        estimates=int(summary.realisations.sum()),
+        failures=int(summary.failures.sum()),
+        figures=figures,
+    )
+
+
+def render(out: Path, title: str | None = None) -> list[Path]:
+    """(Re-)render a run directory's figures from its tables."""
+    out = Path(out)
+    path = out / DIFFERENCES
+    if not path.exists():
+        raise StoreError(f"{path} not found: is {out} a finished run directory?")
+    differences = pd.read_csv(path)
+    if differences.empty:
+        return []
+    return plotting.plot_fig1(differences, out / "fig1", title=title)

@@ -1,0 +1,147 @@
+"""Sweep orchestration: grid -> work units -> joblib workers -> per-realisation arrays.
+
+A work unit is one column count and one contiguous block of realisations, at every SNR and for
+every method, so each realisation's noise is drawn once per unit and shared (common random
+numbers across SNRs, paired design across methods). Each realisation's noise depends on
+``(seed, k)`` only, and each unit's arrays are assembled into a fixed position, so the results
+are the same whatever the worker count, the chunk size or the completion order.
+
+No file I/O and no plotting here: a caller passes ``on_unit`` to store units as they finish.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from joblib import Parallel, delayed
+from threadpoolctl import threadpool_limits
+
+from . import signals
+from .config import Config
+from .kernels import ESTIMATORS, assign_to_modes, continuous_poles, frequency_damping
+
+
+@dataclass(frozen=True)
+class WorkUnit:
+    """Column count ``columns`` for realisations ``start .. stop - 1``."""
+
+    columns: int
+    start: int
+    stop: int
+
+    @property
+    def key(self) -> str:
+        """A file-name-safe identifier."""
+        return f"c{self.columns:05d}_k{self.start:08d}-{self.stop:08d}"
+
+
+@dataclass(frozen=True)
+class UnitResult:
+    """Per-realisation estimates of one unit, paired with the true modes.
+
+    ``damping`` and ``frequency_hz`` have shape (methods, snr, stop - start, modes), in the
+    config's method and SNR order and mode order; NaN marks a mode not found (a failure).
+    """
+
+    unit: WorkUnit
+    damping: np.ndarray
+    frequency_hz: np.ndarray
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """All per-realisation estimates: arrays of shape (methods, snr, columns, realisations, modes)."""
+
+    damping: np.ndarray
+    frequency_hz: np.ndarray
+
+
+def plan(config: Config) -> list[WorkUnit]:
+    """Work units of a study, in canonical order (columns, then realisation blocks)."""
+    r, chunk = config.sweep.realisations, config.run.chunk
+    return [
+        WorkUnit(c, k, min(k + chunk, r))
+        for c in config.sweep.columns
+        for k in range(0, r, chunk)
+    ]
+
+
+def estimate_modes(
+    y: np.ndarray, columns: int, order: int, method: str, dt: float, s_true: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Frequency (Hz) and damping of each true mode's paired pole, shape (R, modes) each."""
+    est = ESTIMATORS[method](y, columns, order)
+    paired = assign_to_modes(continuous_poles(est.poles, dt), s_true)
+    return frequency_damping(paired)
+
+
+def run_unit(config: Config, unit: WorkUnit) -> UnitResult:
+    """Compute one work unit (one BLAS thread: parallelism is across units)."""
+    sig = config.signal
+    with threadpool_limits(limits=1, user_api="blas"):
+        noise = signals.standard_noise(config.sweep.seed, range(unit.start, unit.stop), sig.samples)
+        sigma = sig.noise_sigma(np.array(config.sweep.snr_db))
+        y = sig.clean()[None, None, :] + sigma[:, None, None] * noise[None, :, :]
+        n_snr, n_r = y.shape[:2]
+        y = y.reshape(n_snr * n_r, sig.samples)
+        shape = (len(config.estimate.methods), n_snr, n_r, len(sig.modes))
+        damping = np.empty(shape)
+        freq = np.empty(shape)
+        for i, method in enumerate(config.estimate.methods):
+            f, d = estimate_modes(
+                y, unit.columns, config.estimate.order, method, sig.dt, sig.true_poles
+            )
+            freq[i] = f.reshape(shape[1:])
+            damping[i] = d.reshape(shape[1:])
+    return UnitResult(unit, damping, freq)
+
+
+def execute(
+    config: Config,
+    units: Iterable[WorkUnit],
+    jobs: int,
+    on_unit: Callable[[UnitResult], None],
+) -> None:
+    """Run ``units`` on ``jobs`` processes, calling ``on_unit`` in the parent as each finishes."""
+    units = list(units)
+    if not units:
+        return
+    if jobs == 1:
+        for u in units:
+            on_unit(run_unit(config, u))
+        return
+    parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
+    for res in parallel(delayed(run_unit)(config, u) for u in units):
+        on_unit(res)
+
+
+def assemble(config: Config, results: Iterable[UnitResult]) -> SweepResult:
+    """Place unit results into the full arrays (methods, snr, columns, realisations, modes)."""
+    shape = (
+        len(config.estimate.methods),
+        len(config.sweep.snr_db),
+        len(config.sweep.columns),
+        config.sweep.realisations,
+        len(config.signal.modes),
+    )
+    damping = np.full(shape, np.nan)
+    freq = np.full(shape, np.nan)
+    filled = np.zeros(shape[2:4], dtype=bool)
+    col_index = {c: j for j, c in enumerate(config.sweep.columns)}
+    for res in results:
+        j, sl = col_index[res.unit.columns], slice(res.unit.start, res.unit.stop)
+        damping[:, :, j, sl] = res.damping
+        freq[:, :, j, sl] = res.frequency_hz
+        filled[j, sl] = True
+    if not filled.all():
+        raise RuntimeError("internal error: some work units are missing from the sweep")
+    return SweepResult(damping, freq)
+
+
+def run_sweep(config: Config, jobs: int | None = None) -> SweepResult:
+    """Run a whole study in memory (no storage) and return the per-realisation arrays."""
+    collected: list[UnitResult] = []
+    execute(config, plan(config), jobs or config.run.jobs, collected.append)
+    return assemble(config, collected)
