@@ -43,23 +43,24 @@ def plot_fig1(differences: pd.DataFrame, stem: Path, title: str | None = None) -
     panels = [("diff_mean_damping", "mean damping ratio"), ("diff_rms_damping", "RMS damping error")]
     snrs = list(dict.fromkeys(differences.snr_db))
     modes = sorted(differences["mode"].unique())
+    pairs = list(dict.fromkeys(zip(differences.method, differences.reference, strict=True)))
+    many = len(pairs) > 1
     for ax, (col, label) in zip(axes, panels, strict=True):
-        for (method, ref), grp in differences.groupby(["method", "reference"], sort=False):
+        for (method, _), grp in differences.groupby(["method", "reference"], sort=False):
             for i, snr in enumerate(snrs):
                 for j, mode in enumerate(modes):
                     sel = grp[(grp.snr_db == snr) & (grp["mode"] == mode)].sort_values("columns")
+                    prefix = f"{method.upper()}, " if many else ""
                     ax.plot(
                         sel["columns"], sel[col],
                         linestyle=_LINESTYLES[i % len(_LINESTYLES)],
                         color=_COLOURS[j % len(_COLOURS)],
-                        label=f"mode {mode}, {snr:g} dB",
+                        label=f"{prefix}mode {mode}, {snr:g} dB",
                     )
         ax.axhline(0.0, color="black", linewidth=0.8)
         ax.set_xlabel("Hankel column count c (columns of $H_1$)")
-        method_label = " − ".join(
-            [str(differences.method.iloc[0]).upper(), str(differences.reference.iloc[0]).upper()]
-        ) if len(differences) else "difference"
-        ax.set_ylabel(f"{method_label} of {label} (dimensionless)")
+        what = " / ".join(f"{m.upper()} − {r.upper()}" for m, r in pairs) or "difference"
+        ax.set_ylabel(f"{what} of {label} (dimensionless)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, ncol=2)
     if title:

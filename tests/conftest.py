@@ -1,0 +1,43 @@
+"""Shared fixtures. No global RNG: every random draw below comes from a seeded Generator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bench.config import parse_config
+from bench.signals import Mode, SignalModel
+
+
+def note_signal(unit: str = "rad/s", samples: int = 200) -> SignalModel:
+    """The Note's two-mode signal."""
+    return SignalModel((Mode(1.0, 1.0, 0.02), Mode(1.2, 1.2, 0.02)), 0.2, samples, unit)
+
+
+def study_doc(**sweep) -> dict:
+    """A small valid config document; ``sweep`` entries override [sweep]."""
+    doc = {
+        "name": "t",
+        "signal": {
+            "samples": 200, "dt": 0.2, "frequency_unit": "rad/s",
+            "modes": [
+                {"amplitude": 1.0, "frequency": 1.0, "damping": 0.02},
+                {"amplitude": 1.2, "frequency": 1.2, "damping": 0.02},
+            ],
+        },
+        "sweep": {"columns": [60, 100, 140], "snr_db": [10.0, 0.0], "realisations": 6, "seed": 7},
+        "estimate": {"methods": ["era", "mstd"], "order": 4},
+        "run": {"jobs": 1, "chunk": 4},
+    }
+    doc["sweep"].update(sweep)
+    return doc
+
+
+@pytest.fixture
+def small_config():
+    return parse_config(study_doc())
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261213)

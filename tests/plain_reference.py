@@ -1,0 +1,60 @@
+"""A plain, per-realisation reference implementation used as the tests' oracle.
+
+Written independently of bench.kernels: explicit loops to build the Hankel matrix, a full
+``numpy.linalg.svd`` (``full_matrices=True``) per matrix, MSTD in its least-squares form
+``B = G1^+ G2`` (``lstsq``) instead of the Note's Sherman–Morrison expression, and pairing by
+``scipy.optimize.linear_sum_assignment`` on the oscillatory poles only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+
+def hankel_loop(y: np.ndarray, columns: int) -> np.ndarray:
+    n = len(y)
+    rows = n - columns
+    h = np.empty((rows, columns + 1))
+    for i in range(rows):
+        for j in range(columns + 1):
+            h[i, j] = y[i + j]
+    return h
+
+
+def era_poles(y: np.ndarray, columns: int, order: int) -> np.ndarray:
+    h = hankel_loop(y, columns)
+    h1, h2 = h[:, :-1], h[:, 1:]
+    u, s, vt = np.linalg.svd(h1, full_matrices=True)
+    p, q = u[:, :order], vt[:order].T
+    w = np.diag(s[:order] ** -0.5)
+    return np.linalg.eigvals(w @ p.T @ h2 @ q @ w)
+
+
+def mstd_poles(y: np.ndarray, columns: int, order: int) -> np.ndarray:
+    h = hankel_loop(y, columns)
+    _, _, vt = np.linalg.svd(h, full_matrices=True)
+    s2 = vt[:order].T
+    b = np.linalg.lstsq(s2[:-1], s2[1:], rcond=None)[0]
+    return np.linalg.eigvals(b)
+
+
+POLES = {"era": era_poles, "mstd": mstd_poles}
+
+
+def paired_modal(z: np.ndarray, dt: float, s_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Frequency (Hz) and damping of each true mode's partner; NaN where none."""
+    s = np.array([np.log(p) / dt for p in z if p.imag > 0], dtype=complex)
+    freq = np.full(len(s_true), np.nan)
+    damp = np.full(len(s_true), np.nan)
+    if s.size:
+        cost = np.abs(s_true[:, None] - s[None, :])
+        rows, cols = linear_sum_assignment(cost)
+        for i, j in zip(rows, cols, strict=True):
+            freq[i] = abs(s[j]) / (2 * np.pi)
+            damp[i] = -s[j].real / abs(s[j])
+    return freq, damp
+
+
+def estimate_one(y, columns, order, method, dt, s_true):
+    return paired_modal(POLES[method](y, columns, order), dt, s_true)

@@ -1,0 +1,104 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from plain_reference import estimate_one
+from typer.testing import CliRunner
+
+from bench.cli import app
+from bench.config import load_config
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "configs" / "smoke.toml"
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "smoke"
+    res = runner.invoke(app, ["run", str(SMOKE), "--out", str(out), "--jobs", "2"])
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def test_smoke_run_writes_every_output(smoke_run):
+    for name in ["summary.csv", "differences.csv", "manifest.json", "fig1.png", "fig1.pdf"]:
+        assert (smoke_run / name).stat().st_size > 0, name
+    cfg = load_config(SMOKE)
+    summary = pd.read_csv(smoke_run / "summary.csv")
+    assert len(summary) == len(cfg.sweep.snr_db) * len(cfg.sweep.columns) * 2 * 2
+    manifest = json.loads((smoke_run / "manifest.json").read_text())
+    assert manifest["status"] == "complete" and manifest["seed"] == 1
+    assert manifest["config"]["sweep"]["columns"] == list(cfg.sweep.columns)
+    assert manifest["study_hash"] == cfg.study_hash()
+    assert {"numpy", "scipy", "python", "mstd-bench"} <= set(manifest["versions"])
+    assert manifest["started_utc"] <= manifest["finished_utc"]
+
+
+def test_tables_agree_with_plain_full_svd_computation(smoke_run):
+    cfg = load_config(SMOKE)
+    sig = cfg.signal
+    summary = pd.read_csv(smoke_run / "summary.csv")
+    clean = sig.clean()
+    for snr in cfg.sweep.snr_db:
+        sigma = np.sqrt(np.mean(clean**2) / 10 ** (snr / 10))
+        ys = [clean + sigma * np.random.default_rng([1, k]).standard_normal(sig.samples)
+              for k in range(cfg.sweep.realisations)]
+        for c in cfg.sweep.columns:
+            for m in cfg.estimate.methods:
+                est = np.array([estimate_one(y, c, 4, m, sig.dt, sig.true_poles) for y in ys])
+                freq, damp = est[:, 0], est[:, 1]
+                rows = summary[(summary.snr_db == snr) & (summary["columns"] == c)
+                               & (summary.method == m)].sort_values("mode")
+                np.testing.assert_allclose(rows.mean_damping, damp.mean(0), rtol=1e-12)
+                np.testing.assert_allclose(
+                    rows.rms_damping, np.sqrt(((damp - sig.damping) ** 2).mean(0)), rtol=1e-11)
+                np.testing.assert_allclose(rows.mean_frequency_hz, freq.mean(0), rtol=1e-12)
+    diffs = pd.read_csv(smoke_run / "differences.csv")
+    era = summary[summary.method == "era"].reset_index()
+    mstd = summary[summary.method == "mstd"].reset_index()
+    np.testing.assert_allclose(diffs.diff_mean_damping, era.mean_damping - mstd.mean_damping,
+                               rtol=1e-12)
+
+
+def test_jobs_one_and_two_give_identical_tables(smoke_run, tmp_path):
+    out = tmp_path / "j1"
+    res = runner.invoke(app, ["run", str(SMOKE), "--out", str(out), "--jobs", "1", "--quiet"])
+    assert res.exit_code == 0, res.output
+    for name in ["summary.csv", "differences.csv"]:
+        assert (out / name).read_bytes() == (smoke_run / name).read_bytes()
+
+
+def test_plot_rerenders_from_tables(smoke_run):
+    (smoke_run / "fig1.png").unlink()
+    res = runner.invoke(app, ["plot", str(smoke_run)])
+    assert res.exit_code == 0, res.output
+    assert (smoke_run / "fig1.png").stat().st_size > 0
+
+
+def test_bad_config_exits_2_with_message_and_writes_nothing(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SMOKE.read_text().replace("samples = 200", "samples = -3"))
+    out = tmp_path / "never"
+    res = runner.invoke(app, ["run", str(bad), "--out", str(out)])
+    assert res.exit_code == 2
+    assert "signal.samples = -3: must be >= 4" in res.output
+    assert "Traceback" not in res.output
+    assert not out.exists()
+
+
+def test_bad_option_exits_2(tmp_path):
+    res = runner.invoke(app, ["run", str(SMOKE), "--jobs", "0", "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2 and "--jobs" in res.output
+    assert not (tmp_path / "x").exists()
+
+
+def test_python_dash_m_bench_help():
+    out = subprocess.run([sys.executable, "-m", "bench", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0
+    for cmd in ["run", "plot", "reproduce"]:
+        assert cmd in out.stdout

@@ -1,0 +1,84 @@
+"""ERA and MSTD kernels against noise-free truth, the plain reference and their closed forms."""
+
+import numpy as np
+import pytest
+from conftest import note_signal
+from plain_reference import POLES, estimate_one
+
+from bench.kernels import ESTIMATORS, era, mstd, shift_matrix
+from bench.sweep import estimate_modes
+
+COLUMNS = [60, 77, 100, 123, 140]
+
+
+@pytest.mark.parametrize("unit", ["rad/s", "Hz"])
+@pytest.mark.parametrize("method", ["era", "mstd"])
+@pytest.mark.parametrize("columns", COLUMNS)
+def test_noise_free_exact_recovery(unit, method, columns):
+    sig = note_signal(unit)
+    f, d = estimate_modes(sig.clean()[None], columns, 4, method, sig.dt, sig.true_poles)
+    np.testing.assert_allclose(f[0], sig.frequency_hz, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(d[0], sig.damping, rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("method", ["era", "mstd"])
+def test_noise_free_poles_are_exp_s_dt(method):
+    sig = note_signal()
+    z = ESTIMATORS[method](sig.clean(), 100, 4).poles
+    truth = np.exp(np.concatenate([sig.true_poles, sig.true_poles.conj()]) * sig.dt)
+    np.testing.assert_allclose(np.sort_complex(z), np.sort_complex(truth), rtol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["era", "mstd"])
+@pytest.mark.parametrize("snr_db", [10.0, 0.0])
+def test_batched_kernels_match_plain_reference(method, snr_db, rng):
+    sig = note_signal()
+    y = sig.clean() + sig.noise_sigma(snr_db) * rng.standard_normal((12, sig.samples))
+    for columns in (60, 101, 140):
+        f, d = estimate_modes(y, columns, 4, method, sig.dt, sig.true_poles)
+        for k in range(len(y)):
+            fr, dr = estimate_one(y[k], columns, 4, method, sig.dt, sig.true_poles)
+            np.testing.assert_allclose(f[k], fr, rtol=1e-9, atol=0)
+            np.testing.assert_allclose(d[k], dr, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["era", "mstd"])
+def test_pole_sets_match_plain_reference(method, rng):
+    sig = note_signal()
+    y = sig.clean() + sig.noise_sigma(5.0) * rng.standard_normal((5, sig.samples))
+    z = ESTIMATORS[method](y, 90, 6).poles
+    for k in range(len(y)):
+        np.testing.assert_allclose(
+            np.sort_complex(z[k]), np.sort_complex(POLES[method](y[k], 90, 6)), rtol=1e-9, atol=1e-12
+        )
+
+
+@pytest.mark.parametrize("method", [era, mstd])
+def test_batched_equals_single_signal(method, rng):
+    y = rng.standard_normal((2, 3, 150))
+    batched = method(y, 70, 4)
+    assert batched.poles.shape == (2, 3, 4)
+    for idx in np.ndindex(2, 3):
+        single = method(y[idx], 70, 4)
+        np.testing.assert_allclose(batched.poles[idx], single.poles, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(batched.singular_values[idx], single.singular_values, rtol=1e-13)
+
+
+def test_singular_values_are_those_of_h1_and_h(rng):
+    y = rng.standard_normal(80)
+    from plain_reference import hankel_loop
+
+    h = hankel_loop(y, 30)
+    np.testing.assert_allclose(era(y, 30, 4).singular_values, np.linalg.svd(h[:, :-1])[1], rtol=1e-12)
+    np.testing.assert_allclose(mstd(y, 30, 4).singular_values, np.linalg.svd(h)[1], rtol=1e-12)
+
+
+def test_mstd_sherman_morrison_equals_least_squares(rng):
+    # an orthonormal S2 from a QR: the Note's Eq. (18) equals (G1^+ G2)^T
+    for q, n in [(41, 4), (101, 6), (9, 2)]:
+        s2, _ = np.linalg.qr(rng.standard_normal((3, q, n)))
+        b = shift_matrix(s2)
+        for k in range(3):
+            g1, g2 = s2[k, :-1], s2[k, 1:]
+            ls = np.linalg.lstsq(g1, g2, rcond=None)[0]
+            np.testing.assert_allclose(b[k], ls.T, rtol=1e-10, atol=1e-12)

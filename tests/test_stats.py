@@ -1,0 +1,58 @@
+import numpy as np
+import pandas as pd
+import pytest
+
+from bench.stats import differences_table, summary_table
+from bench.sweep import SweepResult
+
+
+def test_summary_against_hand_computation(small_config):
+    cfg = small_config
+    shape = (2, 2, 3, 6, 2)  # methods, snr, columns, realisations, modes
+    rng = np.random.default_rng(1)
+    damping = 0.02 + 0.001 * rng.standard_normal(shape)
+    freq = cfg.signal.frequency_hz + 0.01 * rng.standard_normal(shape)
+    damping[1, 0, 2, [1, 4], 0] = np.nan  # two failures of MSTD, 10 dB, c = 140, mode 1
+    freq[1, 0, 2, [1, 4], 0] = np.nan
+    table = summary_table(cfg, SweepResult(damping, freq))
+    assert len(table) == 2 * 3 * 2 * 2
+    assert list(table.columns[:6]) == ["snr_db", "columns", "method", "mode", "realisations", "failures"]
+    for _, row in table.iterrows():
+        m = cfg.estimate.methods.index(row.method)
+        s = cfg.sweep.snr_db.index(row.snr_db)
+        c = cfg.sweep.columns.index(row["columns"])
+        i = row["mode"] - 1
+        d = damping[m, s, c, :, i]
+        d = d[~np.isnan(d)]
+        assert row.failures == 6 - len(d)
+        assert row.mean_damping == pytest.approx(np.mean(d), rel=1e-13)
+        assert row.rms_damping == pytest.approx(np.sqrt(np.mean((d - 0.02) ** 2)), rel=1e-12)
+        f = freq[m, s, c, :, i]
+        f = f[~np.isnan(f)]
+        truth = cfg.signal.frequency_hz[i]
+        assert row.rms_frequency_hz == pytest.approx(np.sqrt(np.mean((f - truth) ** 2)), rel=1e-12)
+    assert table.failures.sum() == 2
+    # rows ordered snr (config order), columns, method, mode
+    assert list(table.snr_db[:12].unique()) == [10.0]
+    assert list(table.method[:4]) == ["era", "era", "mstd", "mstd"]
+
+
+def test_all_failures_give_nan_statistics(small_config):
+    shape = (2, 2, 3, 6, 2)
+    nan = np.full(shape, np.nan)
+    table = summary_table(small_config, SweepResult(nan, nan))
+    assert (table.failures == 6).all() and table.mean_damping.isna().all()
+
+
+def test_differences_are_method_minus_reference():
+    summary = pd.DataFrame({
+        "snr_db": [10.0] * 4, "columns": [60, 60, 60, 60], "method": ["era", "era", "mstd", "mstd"],
+        "mode": [1, 2, 1, 2], "mean_damping": [0.03, 0.025, 0.021, 0.02],
+        "rms_damping": [0.01, 0.02, 0.004, 0.03], "mean_frequency_hz": [1.0, 2.0, 1.5, 2.5],
+        "rms_frequency_hz": [0.1, 0.2, 0.3, 0.4],
+    })
+    d = differences_table(summary)
+    assert list(d["mode"]) == [1, 2] and set(d.method) == {"era"} and set(d.reference) == {"mstd"}
+    np.testing.assert_allclose(d.diff_mean_damping, [0.03 - 0.021, 0.025 - 0.02], rtol=1e-14)
+    np.testing.assert_allclose(d.diff_rms_damping, [0.006, -0.01], rtol=1e-12)
+    np.testing.assert_allclose(d.diff_rms_frequency_hz, [-0.2, -0.2], rtol=1e-12)
