@@ -118,7 +118,7 @@ def plot(run_dir: Annotated[Path, typer.Argument(help="A finished run directory.
     from .pipeline import render
 
     try:
-        for p in render(run_dir, run_dir.name):
+        for p in render(run_dir):
             typer.echo(str(p))
     except (StoreError, ValueError, KeyError) as exc:
         raise _fail(str(exc)) from None

@@ -6,6 +6,7 @@ The glue between :mod:`bench.sweep` (compute), :mod:`bench.store` (files), :mod:
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,7 +15,7 @@ import pandas as pd
 
 from . import plotting, stats
 from .config import Config
-from .store import DIFFERENCES, SUMMARY, RunStore, StoreError, utc_now
+from .store import DIFFERENCES, MANIFEST, SUMMARY, RunStore, StoreError, utc_now
 from .sweep import UnitResult, assemble, execute, plan
 
 
@@ -82,7 +83,7 @@ def run_study(
     summary = stats.summary_table(config, sweep)
     differences = stats.differences_table(summary)
     store.write_tables({SUMMARY: summary, DIFFERENCES: differences})
-    figures = render(out, config.name)
+    figures = render(out)
     manifest.update(
         finished_utc=utc_now(),
         status="complete",
@@ -102,7 +103,18 @@ def run_study(
     )
 
 
-def render(out: Path, title: str | None = None) -> list[Path]:
+def _title(out: Path) -> str:
+    """A figure title from the run's manifest: study, realisations, seed, frequency reading."""
+    try:
+        m = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+        cfg = m["config"]
+        return (f"{cfg['name']}: {cfg['sweep']['realisations']} realisations, seed {m['seed']}, "
+                f"frequencies read as {cfg['signal']['frequency_unit']}")
+    except (OSError, ValueError, KeyError, TypeError):
+        return out.name
+
+
+def render(out: Path) -> list[Path]:
     """(Re-)render a run directory's figures from its tables."""
     out = Path(out)
     path = out / DIFFERENCES
@@ -111,4 +123,4 @@ def render(out: Path, title: str | None = None) -> list[Path]:
     differences = pd.read_csv(path)
     if differences.empty:
         return []
-    return plotting.plot_fig1(differences, out / "fig1", title=title)
+    return plotting.plot_fig1(differences, out / "fig1", title=_title(out))
