@@ -124,6 +124,77 @@ def plot(run_dir: Annotated[Path, typer.Argument(help="A finished run directory.
         raise _fail(str(exc)) from None
 
 
+@app.command()
+def verify(
+    run_dir: Annotated[Path, typer.Argument(help="A finished run directory.")],
+    ratio: Annotated[float, typer.Option(min=0.0, help="C4: largest |difference| / RMS error "
+                                         "that counts as small.")] = 0.5,
+) -> None:
+    """Judge the Note's claims C1-C4 on a run's tables; print them and write claims.csv.
+
+    Exit 0 whatever the verdicts (they are findings, not errors); 2 on a bad run directory.
+    """
+    from .pipeline import verify as _verify
+
+    try:
+        judged, summary = _verify(run_dir, ratio=ratio)
+    except (StoreError, ValueError, KeyError) as exc:
+        raise _fail(str(exc)) from None
+    typer.echo(f"{'claim':6} {'verdict':10} statement")
+    for r in summary.itertuples():
+        typer.echo(f"{r.claim:6} {r.verdict:10} {r.text}")
+    typer.echo("")
+    typer.echo(f"{'claim':5} {'SNR':>5} {'mode':>4} {'verdict':10} {'estimate':>11} "
+               f"{'95% interval':>25}  part / statistic")
+    for r in judged.itertuples():
+        snr = "" if r.snr_db != r.snr_db else f"{r.snr_db:g}"
+        typer.echo(f"{r.claim:5} {snr:>5} {r.mode:>4} {r.verdict:10} {r.estimate:11.3e} "
+                   f"[{r.ci_low:11.3e}, {r.ci_high:11.3e}]  {r.part}; {r.statistic}")
+    typer.echo(f"\nwritten: {run_dir / 'claims.csv'}")
+
+
+@app.command()
+def compare(
+    run_dir: Annotated[Path, typer.Argument(help="The run to check.")],
+    baseline: Annotated[Path, typer.Argument(help="The baseline run directory.")],
+    z: Annotated[float, typer.Option(min=0.0, help="Largest |z| accepted.")] = 4.0,
+) -> None:
+    """Gate on bias figures: z-scores of each summary statistic against a baseline run.
+
+    Exit 0 when every |z| <= --z, 1 listing the rows that are not, 2 when the runs are not
+    comparable (grids, signal or order differ) or a directory is not a finished run.
+    """
+    import json
+
+    import pandas as pd
+
+    from .compare import Mismatch, check_comparable
+    from .compare import compare as _compare
+
+    try:
+        frames, manifests = [], []
+        for d in (run_dir, baseline):
+            for name in ("summary.csv", "manifest.json"):
+                if not (d / name).exists():
+                    raise Mismatch(f"{d / name} not found: is {d} a finished run directory?")
+            frames.append(pd.read_csv(d / "summary.csv"))
+            manifests.append(json.loads((d / "manifest.json").read_text(encoding="utf-8")))
+        check_comparable(*manifests)
+        table = _compare(frames[0], frames[1], z_max=z)
+    except (Mismatch, ValueError) as exc:
+        raise _fail(str(exc)) from None
+    bad = table[~table.ok]
+    typer.echo(f"compared {len(table)} statistics ({len(table) // 4} grid rows); "
+               f"largest |z| = {table.z.abs().max():.2f}; limit {z:g}")
+    if len(bad):
+        typer.echo(f"{len(bad)} outside the limit:")
+        for r in bad.itertuples():
+            typer.echo(f"  snr_db={r.snr_db:g} columns={r.columns} method={r.method} "
+                       f"mode={r.mode} {r.statistic}: run {r.run:.6g}, baseline "
+                       f"{r.baseline:.6g}, z = {r.z:.2f}")
+        raise typer.Exit(1)
+
+
 def main() -> None:
     """Console-script entry point."""
     app()

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import plotting, stats
+from . import claims, plotting, stats
 from .config import Config
-from .store import DIFFERENCES, MANIFEST, SUMMARY, RunStore, StoreError, utc_now
+from .store import CLAIMS, DIFFERENCES, MANIFEST, SUMMARY, TRENDS, RunStore, StoreError, utc_now, write_csv
 from .sweep import UnitResult, assemble, execute, plan
 
 
@@ -81,8 +81,12 @@ def run_study(
     execute(config, todo, jobs, finished)
     sweep = assemble(config, results)
     summary = stats.summary_table(config, sweep)
-    differences = stats.differences_table(summary)
-    store.write_tables({SUMMARY: summary, DIFFERENCES: differences})
+    differences = stats.differences_table(config, sweep)
+    trends = stats.trends_table(config, sweep)
+    tables = {SUMMARY: summary, DIFFERENCES: differences, TRENDS: trends}
+    if {"era", "mstd"} <= set(config.estimate.methods):
+        tables[CLAIMS] = claims.evaluate(summary, differences, trends, config.signal.samples)
+    store.write_tables(tables)
     figures = render(out)
     manifest.update(
         finished_utc=utc_now(),
@@ -121,6 +125,35 @@ def render(out: Path) -> list[Path]:
     if not path.exists():
         raise StoreError(f"{path} not found: is {out} a finished run directory?")
     differences = pd.read_csv(path)
-    if differences.empty:
-        return []
-    return plotting.plot_fig1(differences, out / "fig1", title=_title(out))
+    title = _title(out)
+    figures = []
+    if not differences.empty:
+        figures += plotting.plot_fig1(differences, out / "fig1", title=title)
+    summary = pd.read_csv(out / SUMMARY)
+    if "efficiency_damping" in summary:
+        figures += plotting.plot_efficiency(summary, out / "efficiency", title=title)
+    return figures
+
+
+def verify(out: Path, ratio: float = 0.5) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Judge the Note's claims on a finished run's tables; writes ``claims.csv`` beside them.
+
+    Returns
+    -------
+    (claims, verdicts) : DataFrame, DataFrame
+        Every claim part per SNR and mode, and one verdict line per claim.
+    """
+    out = Path(out)
+    tables = {}
+    for name in (SUMMARY, DIFFERENCES, TRENDS, MANIFEST):
+        path = out / name
+        if not path.exists():
+            raise StoreError(f"{path} not found: is {out} a finished run directory?")
+    manifest = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+    for name in (SUMMARY, DIFFERENCES, TRENDS):
+        tables[name] = pd.read_csv(out / name)
+    judged = claims.evaluate(tables[SUMMARY], tables[DIFFERENCES], tables[TRENDS],
+                             manifest["config"]["signal"]["samples"], ratio=ratio)
+    write_csv(out / CLAIMS, judged)
+    snrs = manifest["config"]["sweep"]["snr_db"]
+    return judged, claims.verdicts(judged, snrs[0] if snrs else None)

@@ -27,6 +27,9 @@ def _save(fig, stem: Path) -> list[Path]:
 def plot_fig1(differences: pd.DataFrame, stem: Path, title: str | None = None) -> list[Path]:
     """The Note's Fig. 1: method minus reference of mean damping and of RMS damping error.
 
+    Shaded bands are the tables' paired 95 % intervals (``*_ci_low`` / ``*_ci_high``), where
+    present.
+
     Parameters
     ----------
     differences : DataFrame
@@ -51,18 +54,58 @@ def plot_fig1(differences: pd.DataFrame, stem: Path, title: str | None = None) -
                 for j, mode in enumerate(modes):
                     sel = grp[(grp.snr_db == snr) & (grp["mode"] == mode)].sort_values("columns")
                     prefix = f"{method.upper()}, " if many else ""
+                    colour = _COLOURS[j % len(_COLOURS)]
                     ax.plot(
                         sel["columns"], sel[col],
-                        linestyle=_LINESTYLES[i % len(_LINESTYLES)],
-                        color=_COLOURS[j % len(_COLOURS)],
+                        linestyle=_LINESTYLES[i % len(_LINESTYLES)], color=colour,
                         label=f"{prefix}mode {mode}, {snr:g} dB",
                     )
+                    if col + "_ci_low" in sel:
+                        ax.fill_between(sel["columns"], sel[col + "_ci_low"],
+                                        sel[col + "_ci_high"], color=colour, alpha=0.15,
+                                        linewidth=0)
         ax.axhline(0.0, color="black", linewidth=0.8)
         ax.set_xlabel("Hankel column count c (columns of $H_1$)")
         what = " / ".join(f"{m.upper()} − {r.upper()}" for m, r in pairs) or "difference"
         ax.set_ylabel(f"{what} of {label} (dimensionless)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, ncol=2)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, Path(stem))
+
+
+def plot_efficiency(summary: pd.DataFrame, stem: Path, title: str | None = None) -> list[Path]:
+    """RMS damping error over sqrt(CRB) against the column count: a panel per (mode, SNR).
+
+    Parameters
+    ----------
+    summary : DataFrame
+        ``summary.csv`` of a run (needs ``efficiency_damping``).
+    stem : Path
+        Output path without suffix; ``.png`` and ``.pdf`` are written.
+    """
+    snrs = list(dict.fromkeys(summary.snr_db))
+    modes = sorted(summary["mode"].unique())
+    methods = list(dict.fromkeys(summary.method))
+    fig, axes = plt.subplots(len(modes), len(snrs), figsize=(3.6 * len(snrs), 3.0 * len(modes)),
+                             squeeze=False, sharex=True, constrained_layout=True)
+    for r, mode in enumerate(modes):
+        for c, snr in enumerate(snrs):
+            ax = axes[r][c]
+            for k, method in enumerate(methods):
+                sel = summary[(summary.snr_db == snr) & (summary["mode"] == mode)
+                              & (summary.method == method)].sort_values("columns")
+                ax.plot(sel["columns"], sel["efficiency_damping"], color=_COLOURS[k % 6],
+                        label=method.upper())
+            ax.axhline(1.0, color="black", linewidth=0.8)
+            ax.set_title(f"mode {mode}, {snr:g} dB", fontsize=9)
+            ax.grid(alpha=0.3)
+            if r == len(modes) - 1:
+                ax.set_xlabel("column count c")
+            if c == 0:
+                ax.set_ylabel("RMS damping error / sqrt(CRB)")
+    axes[0][0].legend(fontsize=8)
     if title:
         fig.suptitle(title)
     return _save(fig, Path(stem))

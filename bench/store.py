@@ -4,7 +4,9 @@ Layout of a run directory::
 
     manifest.json      resolved config, study hash, seed, versions, git commit, times, status
     summary.csv        one row per (snr_db, columns, method, mode)
-    differences.csv    one row per (snr_db, columns, mode, method): method - reference
+    differences.csv    one row per (snr_db, columns, mode, method): method - reference, with CIs
+    trends.csv         slopes and averages of each difference across column counts, with CIs
+    claims.csv         the Note's claims judged on the tables (``mstd-bench verify``)
     fig1.png/pdf       rendered from differences.csv by :mod:`bench.plotting`
     chunks/*.npz       per-realisation estimates of each finished work unit (resume; not committed)
 
@@ -36,6 +38,8 @@ from .sweep import UnitResult, WorkUnit
 MANIFEST = "manifest.json"
 SUMMARY = "summary.csv"
 DIFFERENCES = "differences.csv"
+TRENDS = "trends.csv"
+CLAIMS = "claims.csv"
 CHUNKS = "chunks"
 _PACKAGES = ("mstd-bench", "numpy", "scipy", "pandas", "matplotlib", "joblib", "threadpoolctl",
              "typer")
@@ -155,7 +159,7 @@ class RunStore:
         self.root.mkdir(parents=True, exist_ok=True)
         if foreign or force:
             shutil.rmtree(self.chunk_dir, ignore_errors=True)
-            for name in (SUMMARY, DIFFERENCES):
+            for name in (SUMMARY, DIFFERENCES, TRENDS, CLAIMS):
                 (self.root / name).unlink(missing_ok=True)
         self.chunk_dir.mkdir(exist_ok=True)
         manifest = {
