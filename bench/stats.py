@@ -23,6 +23,10 @@ How each uncertainty is computed (``n`` = realisations that did not fail, ``e = 
   error is ``sd / sqrt(R)`` over realisations, which accounts for the strong correlation
   between neighbouring column counts that a plain regression standard error would ignore.
   A realisation that failed at some grid point contributes 0 there (exact without failures).
+
+Caveat: these are moment-based (normal-theory) errors. Where the estimates have rare gross
+errors (low SNR with a low column count, for example), a run with few realisations mostly
+misses them and then understates the standard error of an RMS; use more realisations there.
 """
 
 from __future__ import annotations

@@ -1,5 +1,4 @@
 import numpy as np
-import pandas as pd
 import pytest
 
 from bench.stats import differences_table, summary_table
@@ -44,15 +43,15 @@ def test_all_failures_give_nan_statistics(small_config):
     assert (table.failures == 6).all() and table.mean_damping.isna().all()
 
 
-def test_differences_are_method_minus_reference():
-    summary = pd.DataFrame({
-        "snr_db": [10.0] * 4, "columns": [60, 60, 60, 60], "method": ["era", "era", "mstd", "mstd"],
-        "mode": [1, 2, 1, 2], "mean_damping": [0.03, 0.025, 0.021, 0.02],
-        "rms_damping": [0.01, 0.02, 0.004, 0.03], "mean_frequency_hz": [1.0, 2.0, 1.5, 2.5],
-        "rms_frequency_hz": [0.1, 0.2, 0.3, 0.4],
-    })
-    d = differences_table(summary)
-    assert list(d["mode"]) == [1, 2] and set(d.method) == {"era"} and set(d.reference) == {"mstd"}
-    np.testing.assert_allclose(d.diff_mean_damping, [0.03 - 0.021, 0.025 - 0.02], rtol=1e-14)
-    np.testing.assert_allclose(d.diff_rms_damping, [0.006, -0.01], rtol=1e-12)
-    np.testing.assert_allclose(d.diff_rms_frequency_hz, [-0.2, -0.2], rtol=1e-12)
+def test_differences_are_method_minus_reference(small_config):
+    rng = np.random.default_rng(2)
+    shape = (2, 2, 3, 6, 2)
+    res = SweepResult(0.02 + 0.001 * rng.standard_normal(shape), 0.2 + rng.standard_normal(shape))
+    summary = summary_table(small_config, res)
+    d = differences_table(small_config, res)
+    assert len(d) == 2 * 3 * 2 and set(d.method) == {"era"} and set(d.reference) == {"mstd"}
+    era = summary[summary.method == "era"].reset_index(drop=True)
+    mstd = summary[summary.method == "mstd"].reset_index(drop=True)
+    for q in ("mean_damping", "rms_damping", "mean_frequency_hz", "rms_frequency_hz"):
+        np.testing.assert_allclose(d["diff_" + q], era[q] - mstd[q], rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(d[["snr_db", "columns", "mode"]], era[["snr_db", "columns", "mode"]])
