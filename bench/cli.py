@@ -30,8 +30,22 @@ def _fail(message: str, code: int = 2) -> typer.Exit:
 
 
 def _run(config_path: Path, out: Path | None, jobs: int | None, realisations: int | None,
-         seed: int | None, quiet: bool, force: bool) -> None:
+         seed: int | None, quiet: bool, force: bool, backend: str = "loky",
+         scheduler: str | None = None, replace_finished: bool = False) -> None:
     from .pipeline import run_study  # heavy imports only when a run is asked for
+
+    if backend not in ("loky", "dask"):
+        raise _fail(f"--backend = {backend!r}: must be 'loky' or 'dask'")
+    if backend == "dask":
+        if not scheduler:
+            raise _fail("--backend dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            raise _fail("--backend dask needs dask[distributed]: pip install "
+                        "'mstd-bench[dask]'") from None
+    elif scheduler:
+        raise _fail(f"--scheduler = {scheduler!r} is only used with --backend dask")
 
     try:
         config = load_config(
@@ -58,7 +72,8 @@ def _run(config_path: Path, out: Path | None, jobs: int | None, realisations: in
         outcome = run_study(
             config, out, jobs=config.run.jobs, force=force,
             command=shlex.join(["mstd-bench", *sys.argv[1:]]),
-            on_start=start, on_progress=step,
+            on_start=start, on_progress=step, backend=backend, scheduler=scheduler,
+            replace_finished=replace_finished,
         )
     except StoreError as exc:
         raise _fail(str(exc)) from None
@@ -91,12 +106,16 @@ def run(
     seed: Annotated[int | None, typer.Option(min=0, help="Override sweep.seed.")] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or summary.")] = False,
     force: Annotated[bool, typer.Option(help="Discard what the run directory holds.")] = False,
+    backend: Annotated[str, typer.Option(help="loky (local processes) or dask.")] = "loky",
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address, with --backend dask.")] = None,
 ) -> None:
     """Run a Monte Carlo study: tables, manifest and figures into the run directory.
 
-    Re-running the same command resumes: finished work units are kept.
+    Re-running the same command resumes: finished work units are kept. Results are the same,
+    byte for byte, whatever --jobs or --backend.
     """
-    _run(config, out, jobs, realisations, seed, quiet, force)
+    _run(config, out, jobs, realisations, seed, quiet, force, backend, scheduler)
 
 
 @app.command()
@@ -105,11 +124,14 @@ def reproduce(
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
     force: Annotated[bool, typer.Option(help="Discard what results/fig1 holds.")] = False,
 ) -> None:
-    """The main job: the Note's Fig. 1 study (configs/fig1.toml) into results/fig1/."""
+    """The main job: the Note's Fig. 1 study (configs/fig1.toml) into results/fig1/.
+
+    Regenerates the committed results in place (an interrupted reproduce resumes).
+    """
     path = Path("configs/fig1.toml")
     if not path.exists():
         raise _fail(f"{path} not found: run from the repository root")
-    _run(path, Path("results/fig1"), jobs, None, None, quiet, force)
+    _run(path, Path("results/fig1"), jobs, None, None, quiet, force, replace_finished=True)
 
 
 @app.command()
@@ -193,6 +215,73 @@ def compare(
                        f"mode={r.mode} {r.statistic}: run {r.run:.6g}, baseline "
                        f"{r.baseline:.6g}, z = {r.z:.2f}")
         raise typer.Exit(1)
+
+
+@app.command()
+def perf(
+    config: Annotated[Path, typer.Option(help="Study whose grid is timed.")] = Path(
+        "configs/fig1.toml"),
+    quick: Annotated[bool, typer.Option(help="A small grid: checks the code path in seconds.")] = False,
+    scaling: Annotated[bool, typer.Option(help="Also time against N and realisations.")] = True,
+    out: Annotated[Path, typer.Option(help="Directory for perf.csv and perf.json.")] = Path(
+        "results/perf"),
+) -> None:
+    """Benchmark the fast kernels against the plain loop (ratios measured in this one run).
+
+    Writes perf.csv (tidy: section, variant, jobs, seconds, estimates per second, speed-up
+    against the loop, peak memory, largest difference from the loop) and perf.json (machine).
+    Never fails on a time: exit 0 unless the inputs are bad.
+    """
+    import dataclasses
+    import json
+
+    from . import perf as _perf
+    from .store import atomic_text, write_csv
+
+    try:
+        cfg = load_config(config)
+    except ConfigError as exc:
+        raise _fail(str(exc)) from None
+    if quick:
+        cols = cfg.sweep.columns[:: max(1, len(cfg.sweep.columns) // 5)]
+        cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(
+            cfg.sweep, realisations=min(cfg.sweep.realisations, 20), columns=cols))
+
+    def log(msg: str) -> None:
+        typer.echo(msg, err=True)
+
+    rows = _perf.throughput(cfg, log)
+    counts = (100, 1000) if quick else (1000, 100_000)
+    rows += _perf.memory(cfg, counts, log)
+    if scaling:
+        samples = (200, 400) if quick else (200, 500, 1000, 2000, 4000)
+        reals = (20, 100) if quick else (100, 1000, 10_000)
+        rows += _perf.scaling(cfg, samples, reals, loop_max_samples=400 if quick else 1000,
+                              log=log)
+    table = _perf.table(rows)
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "perf.csv", table)
+    atomic_text(out / "perf.json", json.dumps(
+        {"machine": _perf.machine(), "config": str(config), "quick": quick}, indent=2) + "\n")
+    thr = table[table.section == "throughput"].set_index(["variant", "jobs"])
+    loop = thr.loc[("loop", 1)]
+    f1, f2 = thr.loc[("fast", 1)], thr.loc[("fast", 2)]
+    mem = table[table.section == "memory"]
+    typer.echo(f"grid: {cfg.name}, {int(loop.estimates)} estimates; machine: "
+               f"{_perf.machine()['cpu']}, {_perf.machine()['cores']} cores")
+    typer.echo(f"plain loop (1 process): {loop.estimates_per_second:10.0f} estimates/s")
+    typer.echo(f"fast, 1 worker:         {f1.estimates_per_second:10.0f} estimates/s "
+               f"({f1.speedup_vs_loop:.1f}x the loop)")
+    typer.echo(f"fast, 2 workers:        {f2.estimates_per_second:10.0f} estimates/s "
+               f"({f2.speedup_vs_loop:.1f}x the loop; {f2.seconds and f1.seconds / f2.seconds:.2f}x "
+               "one worker)")
+    typer.echo(f"largest difference from the loop: damping {f2.max_abs_diff_damping:.1e}, "
+               f"frequency {f2.max_abs_diff_frequency_hz:.1e} Hz; NaN-pattern differences "
+               f"{int(f2.nan_pattern_differences)}")
+    for r in mem.itertuples():
+        typer.echo(f"peak memory, {r.realisations} realisations at one grid point: "
+                   f"{r.peak_rss_mib:.0f} MiB")
+    typer.echo(f"written: {out / 'perf.csv'}")
 
 
 def main() -> None:

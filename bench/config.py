@@ -24,6 +24,10 @@ from .signals import Mode, SignalModel
 FORMAT_VERSION = 1
 
 METHODS = ("era", "mstd")
+#: Linear-algebra paths: "fast" (structured Gram + filtered subspace iteration, exact to its
+#: convergence test, plain-SVD fallback), "svd" (batched LAPACK SVD), "loop" (one full SVD per
+#: realisation: the plain baseline).
+ALGORITHMS = ("fast", "svd", "loop")
 FREQUENCY_UNITS = ("rad/s", "Hz")
 DEFAULT_CHUNK = 250
 
@@ -53,6 +57,7 @@ class Estimate:
 
     methods: tuple[str, ...]
     order: int
+    algorithm: str = "fast"
 
 
 @dataclass(frozen=True)
@@ -227,7 +232,7 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
     seed = _int(_required(sw, "seed", "sweep.", source), "sweep.seed", source, 0)
 
     est = _table(doc, "estimate", source, required=False)
-    _unknown(est, ("methods", "order"), "estimate.", source)
+    _unknown(est, ("methods", "order", "algorithm"), "estimate.", source)
     methods_raw = est.get("methods", list(METHODS))
     if not isinstance(methods_raw, list) or not methods_raw:
         raise ConfigError("estimate.methods", methods_raw, "must be a non-empty list", source)
@@ -241,6 +246,10 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
     methods = tuple(methods_raw)
     _no_duplicates(methods, "estimate.methods", source)
     order = _int(est.get("order", 2 * len(modes)), "estimate.order", source, 2)
+    algorithm = est.get("algorithm", "fast")
+    if algorithm not in ALGORITHMS:
+        raise ConfigError("estimate.algorithm", algorithm,
+                          f"must be one of {', '.join(ALGORITHMS)}", source)
     if order % 2:
         raise ConfigError("estimate.order", order, "must be even (complex-conjugate pairs)", source)
     for c in columns:
@@ -262,7 +271,7 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
         name=name,
         signal=signal,
         sweep=Sweep(columns, snr, reals, seed),
-        estimate=Estimate(methods, order),
+        estimate=Estimate(methods, order, algorithm),
         run=Run(jobs, chunk),
     )
 

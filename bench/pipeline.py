@@ -40,6 +40,9 @@ def run_study(
     command: str | None = None,
     on_progress: Callable[[int], None] | None = None,
     on_start: Callable[[int], None] | None = None,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    replace_finished: bool = False,
 ) -> RunOutcome:
     """Run (or resume) ``config`` into ``out`` and write tables, figures and manifest.
 
@@ -56,9 +59,13 @@ def run_study(
         The command line, recorded in the manifest.
     on_start, on_progress : callable, optional
         Told the number of units still to compute, then 1 per finished unit.
+    backend, scheduler : str
+        See :func:`bench.sweep.execute`.
+    replace_finished : bool
+        Start afresh over a finished run of another study (see :meth:`RunStore.open`).
     """
     store = RunStore(out, config)
-    manifest = store.open(force=force, command=command)
+    manifest = store.open(force=force, command=command, replace_finished=replace_finished)
     units = plan(config)
     results: list[UnitResult] = []
     todo = []
@@ -78,7 +85,7 @@ def run_study(
         if on_progress:
             on_progress(1)
 
-    execute(config, todo, jobs, finished)
+    execute(config, todo, jobs, finished, backend=backend, scheduler=scheduler)
     sweep = assemble(config, results)
     summary = stats.summary_table(config, sweep)
     differences = stats.differences_table(config, sweep)
@@ -94,6 +101,7 @@ def run_study(
         units=len(units),
         resumed_units=resumed,
         jobs=jobs,
+        backend=backend,
         failures=int(summary.failures.sum()),
     )
     store.write_manifest(manifest)

@@ -135,8 +135,13 @@ class RunStore:
         except (OSError, ValueError):
             return {}
 
-    def open(self, force: bool = False, command: str | None = None) -> dict[str, Any]:
+    def open(self, force: bool = False, command: str | None = None,
+             replace_finished: bool = False) -> dict[str, Any]:
         """Prepare the directory for this study and record the manifest before any work.
+
+        ``replace_finished`` starts afresh over a *finished* run of another study or version
+        (there is nothing to resume: its tables are what this run regenerates), as
+        ``mstd-bench reproduce`` does over the committed results.
 
         Raises
         ------
@@ -150,6 +155,8 @@ class RunStore:
         )
         if self.root.exists() and old is None and any(self.chunk_dir.glob("*.npz")):
             foreign = True
+        if foreign and replace_finished and (old or {}).get("status") == "complete":
+            force = True
         if foreign and not force:
             raise StoreError(
                 f"{self.root} holds results of another study or format version "

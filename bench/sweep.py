@@ -20,7 +20,7 @@ from threadpoolctl import threadpool_limits
 
 from . import signals
 from .config import Config
-from .kernels import ESTIMATORS, assign_to_modes, continuous_poles, frequency_damping
+from .kernels import assign_to_modes, continuous_poles, estimate_poles, frequency_damping
 
 
 @dataclass(frozen=True)
@@ -59,22 +59,32 @@ class SweepResult:
 
 
 def plan(config: Config) -> list[WorkUnit]:
-    """Work units of a study, in canonical order (columns, then realisation blocks)."""
-    r, chunk = config.sweep.realisations, config.run.chunk
-    return [
-        WorkUnit(c, k, min(k + chunk, r))
-        for c in config.sweep.columns
-        for k in range(0, r, chunk)
-    ]
+    """Work units of a study, costliest first.
+
+    The cost of a unit grows with the square of the smaller Hankel side ``min(N - c, c + 1)``
+    and with its realisation count; dispatching the costliest first (longest processing time
+    first) keeps two workers busy to the end. Order never changes a result: each unit's
+    arrays go to a fixed place.
+    """
+    r, chunk, n = config.sweep.realisations, config.run.chunk, config.signal.samples
+    units = [WorkUnit(c, k, min(k + chunk, r))
+             for c in config.sweep.columns for k in range(0, r, chunk)]
+    return sorted(units, key=lambda u: -(min(n - u.columns, u.columns + 1) ** 2
+                                         * (u.stop - u.start)))
+
+
+def paired_modes(poles: np.ndarray, dt: float, s_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Frequency (Hz) and damping of each true mode's paired pole, shape (R, modes) each."""
+    return frequency_damping(assign_to_modes(continuous_poles(poles, dt), s_true))
 
 
 def estimate_modes(
-    y: np.ndarray, columns: int, order: int, method: str, dt: float, s_true: np.ndarray
+    y: np.ndarray, columns: int, order: int, method: str, dt: float, s_true: np.ndarray,
+    algorithm: str = "svd",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Frequency (Hz) and damping of each true mode's paired pole, shape (R, modes) each."""
-    est = ESTIMATORS[method](y, columns, order)
-    paired = assign_to_modes(continuous_poles(est.poles, dt), s_true)
-    return frequency_damping(paired)
+    """Frequency (Hz) and damping of each true mode's paired pole for one method."""
+    poles = estimate_poles(y, columns, order, (method,), algorithm)[method].poles
+    return paired_modes(poles, dt, s_true)
 
 
 def run_unit(config: Config, unit: WorkUnit) -> UnitResult:
@@ -89,13 +99,16 @@ def run_unit(config: Config, unit: WorkUnit) -> UnitResult:
         shape = (len(config.estimate.methods), n_snr, n_r, len(sig.modes))
         damping = np.empty(shape)
         freq = np.empty(shape)
-        for i, method in enumerate(config.estimate.methods):
-            f, d = estimate_modes(
-                y, unit.columns, config.estimate.order, method, sig.dt, sig.true_poles
-            )
+        est = config.estimate
+        poles = estimate_poles(y, unit.columns, est.order, est.methods, est.algorithm)
+        for i, method in enumerate(est.methods):
+            f, d = paired_modes(poles[method].poles, sig.dt, sig.true_poles)
             freq[i] = f.reshape(shape[1:])
             damping[i] = d.reshape(shape[1:])
     return UnitResult(unit, damping, freq)
+
+
+BACKENDS = ("loky", "dask")
 
 
 def execute(
@@ -103,10 +116,30 @@ def execute(
     units: Iterable[WorkUnit],
     jobs: int,
     on_unit: Callable[[UnitResult], None],
+    backend: str = "loky",
+    scheduler: str | None = None,
 ) -> None:
-    """Run ``units`` on ``jobs`` processes, calling ``on_unit`` in the parent as each finishes."""
+    """Run ``units``, calling ``on_unit`` in the parent as each finishes.
+
+    Parameters
+    ----------
+    jobs : int
+        Local worker processes (``loky``); with ``dask`` the cluster's workers are used.
+    backend : {"loky", "dask"}
+        ``dask`` runs the units on the Dask cluster at ``scheduler`` through joblib's Dask
+        backend (needs ``dask[distributed]``); results are identical to a local run.
+    """
     units = list(units)
     if not units:
+        return
+    if backend == "dask":
+        from dask.distributed import Client
+        from joblib import parallel_config
+
+        with Client(scheduler) as client, parallel_config(backend="dask", client=client):
+            parallel = Parallel(n_jobs=-1, return_as="generator_unordered")
+            for res in parallel(delayed(run_unit)(config, u) for u in units):
+                on_unit(res)
         return
     if jobs == 1:
         for u in units:

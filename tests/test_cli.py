@@ -158,3 +158,22 @@ def test_committed_smoke_baseline_matches_a_fresh_run(smoke_run):
     # the CI gate: a fresh smoke run against the committed baseline
     res = runner.invoke(app, ["compare", str(smoke_run), str(ROOT / "results" / "baselines" / "smoke")])
     assert res.exit_code == 0, res.output
+
+
+def test_dask_backend_on_a_local_cluster_gives_identical_tables(smoke_run, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        out = tmp_path / "dask"
+        res = runner.invoke(app, ["run", str(SMOKE), "--out", str(out), "--quiet",
+                                  "--backend", "dask", "--scheduler", cluster.scheduler_address])
+        assert res.exit_code == 0, res.output
+    for name in ["summary.csv", "differences.csv", "trends.csv"]:
+        assert (out / name).read_bytes() == (smoke_run / name).read_bytes()
+    assert json.loads((out / "manifest.json").read_text())["backend"] == "dask"
+
+
+def test_dask_backend_needs_a_scheduler(tmp_path):
+    res = runner.invoke(app, ["run", str(SMOKE), "--out", str(tmp_path / "x"), "--backend", "dask"])
+    assert res.exit_code == 2 and "--scheduler" in res.output
+    assert not (tmp_path / "x").exists()

@@ -5,16 +5,51 @@ accepts a leading batch axis (realisations) and returns arrays with the same lea
 """
 
 from .era import era
+from .fast import era_mstd, hankel_gram, top_eigh
 from .hankel import hankel, split_shifted
 from .modal import assign_to_modes, continuous_poles, frequency_damping, sorted_by_frequency
 from .mstd import mstd, shift_matrix
+from .plain import era_loop, mstd_loop
 from .subspace import PoleEstimate, leading_svd
 
 #: Estimators by config name; each is ``f(y, columns, order) -> PoleEstimate``.
 ESTIMATORS = {"era": era, "mstd": mstd}
+#: The same estimators as one plain full SVD per realisation (the baseline).
+LOOP_ESTIMATORS = {"era": era_loop, "mstd": mstd_loop}
+
+
+def estimate_poles(y, columns: int, order: int, methods, algorithm: str = "fast") -> dict:
+    """Poles of every method in ``methods`` by one linear-algebra path.
+
+    Parameters
+    ----------
+    y : ndarray, shape (R, N)
+    columns, order : int
+    methods : sequence of str
+    algorithm : {"fast", "svd", "loop"}
+        ``fast``: :func:`era_mstd` (one structured Gram shared by ERA and MSTD, exact to its
+        convergence test with a plain-SVD fallback); ``svd``: batched LAPACK SVD;
+        ``loop``: one full SVD per realisation.
+
+    Returns
+    -------
+    dict
+        Method -> :class:`PoleEstimate`.
+    """
+    if algorithm == "fast":
+        return era_mstd(y, columns, order, tuple(methods))
+    table = ESTIMATORS if algorithm == "svd" else LOOP_ESTIMATORS
+    return {m: table[m](y, columns, order) for m in methods}
 
 __all__ = [
     "ESTIMATORS",
+    "LOOP_ESTIMATORS",
+    "era_loop",
+    "era_mstd",
+    "estimate_poles",
+    "hankel_gram",
+    "mstd_loop",
+    "top_eigh",
     "PoleEstimate",
     "assign_to_modes",
     "continuous_poles",

@@ -1,0 +1,315 @@
+"""Fast, exact leading subspaces for ERA and MSTD: one structured Gram matrix, Chebyshev-filtered
+subspace iteration with a convergence test, and the plain SVD as the fallback.
+
+Why it is fast
+--------------
+Only the ``order`` leading singular directions are needed, and they are separated from the noise by
+a wide gap. Both methods are written in terms of one Gram matrix of the *smaller* side of the Hankel
+matrix, computed from the Hankel structure in O(N * m) instead of O(r * c * m):
+
+* column side (``c + 1 <= r``): ``G = H^T H``, ``(c+1) x (c+1)``. ERA needs the leading eigenvectors
+  ``Q`` of ``H1^T H1 = G[:c, :c]`` and ``H1^T H2 = G[:c, 1:]``; MSTD the leading eigenvectors of ``G``.
+* row side (``r < c + 1``): ``K = Hr Hr^T``, ``(r+1) x (r+1)``, of the Hankel matrix ``Hr`` with
+  ``r + 1`` rows and ``c`` columns. ERA needs the leading eigenvectors ``P`` of ``H1 H1^T = K[:r, :r]``
+  and ``H2 H1^T = K[1:, :r]``; MSTD those of ``H H^T = H1 H1^T + h_l h_l^T`` and then
+  ``S2 = H^T U S^-1``.
+
+Poles from any orthonormal basis ``X`` of the leading subspace: ERA's ``A`` is similar to
+``(X^T G1 X)^-1 X^T M X`` (``G1``, ``M`` the blocks above), and MSTD's ``B`` changes by a similarity
+under a change of basis of ``S2``, so the poles are those of the plain full-SVD computation.
+
+What is guaranteed
+------------------
+Each matrix iterates until the Ritz residuals of its ``order`` leading pairs satisfy
+``max_j ||G x_j - theta_j x_j|| <= tol * (theta_n - theta_{n+1})`` (``tol = 1e-13``), which bounds
+the sine of the angle to the exact subspace by about ``tol`` (Davis–Kahan, with the Ritz gap as the
+gap estimate). A matrix that has not met the test after ``max_steps`` filter steps is recomputed by
+the plain full SVD. Every matrix is iterated on its own (its work never depends on the other
+matrices in the batch), so results do not depend on batch or chunk size. The test suite checks every
+estimate against the plain full-SVD path to 1e-9 on the full Fig. 1 grid and at 0 dB.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy.linalg.blas import dsyrk as _dsyrk
+
+from .hankel import check_columns, hankel, split_shifted
+from .mstd import shift_matrix
+from .subspace import PoleEstimate, leading_svd
+
+TOL = 1e-13
+MAX_STEPS = 60
+DEGREE = 4
+EXTRA = 2
+BLOCK = 32  # signals per block: keeps the Gram matrices of a block in L2 cache
+_STRUCTURED_FROM = 400  # Gram size above which the O(N m) structured sums win over dsyrk
+
+
+def hankel_gram(y: np.ndarray, length: int, size: int) -> np.ndarray:
+    """``M[b, i, j] = sum_{t < length} y[b, i + t] y[b, j + t]`` for ``i, j < size``.
+
+    The Gram matrix ``Hs Hs^T`` of the ``size x length`` Hankel matrix ``Hs[i, t] = y[i + t]``.
+    Small sizes use one BLAS ``dsyrk`` per signal (numpy's batched matmul is slow for the
+    transposed operand); large ones use the Hankel structure, running sums of lagged products,
+    O(N * size) instead of O(length * size^2) per signal.
+
+    Parameters
+    ----------
+    y : ndarray, shape (B, N)
+    length, size : int
+        ``length + size - 1 <= N``.
+
+    Returns
+    -------
+    ndarray, shape (B, size, size), symmetric
+    """
+    b, n = y.shape
+    if length + size - 1 > n:
+        raise ValueError(f"length={length} and size={size} need {length + size - 1} > {n} samples")
+    out = np.empty((b, size, size))
+    diag = np.arange(size)
+    if size <= _STRUCTURED_FROM:
+        # one gather makes every Hs contiguous; Hs^T is then Fortran-ordered, which dsyrk
+        # (trans=1: A^T A) takes without another copy
+        hs = y[:, np.arange(size)[:, None] + np.arange(length)[None, :]]
+        for k in range(b):
+            u = _dsyrk(1.0, hs[k].T, trans=1)  # upper triangle; lower left 0
+            np.add(u, u.T, out=out[k])
+            out[k].flat[::size + 1] = u.flat[::size + 1]
+        return out
+    else:
+        out[:] = 0.0
+        for k in range(b):
+            # lag-d running sums: M[i, i + d] = S_d[i + length] - S_d[i]
+            row = y[k]
+            padded = np.concatenate([row, np.zeros(size)])
+            lagged = sliding_window_view(padded, size)[:n]  # [t, d] = y[t + d]
+            sums = np.zeros((n + 1, size))
+            np.cumsum(row[:, None] * lagged, axis=0, out=sums[1:])
+            diffs = sums[length:length + size] - sums[:size]  # [i, d]
+            # write diffs[i, d] to out[k, i, i + d] through a skewed view of the row-major buffer
+            flat = out[k].reshape(-1)
+            skew = np.lib.stride_tricks.as_strided(
+                flat, shape=(size, size), strides=((size + 1) * flat.itemsize, flat.itemsize))
+            mask = diag[:, None] + diag[None, :] < size
+            skew[mask] = diffs[mask]
+            out[k] += out[k].T.copy()
+            out[k].flat[::size + 1] *= 0.5
+    return out
+
+
+def _start_block(m: int, p: int) -> np.ndarray:
+    """A fixed, deterministic, well-spread m x p block (no random numbers)."""
+    i = np.arange(1, m + 1)[:, None]
+    j = np.arange(1, p + 1)[None, :]
+    return np.sin(1.0 + i * j * 0.7548776662466927)
+
+
+def _tmul(a, b):
+    """``a^T b`` for stacks of tall matrices, through a contiguous transpose (BLAS path)."""
+    return np.ascontiguousarray(np.swapaxes(a, -1, -2)) @ b
+
+
+def _rayleigh_ritz(g, x):
+    q = np.ascontiguousarray(np.linalg.qr(x)[0])
+    gq = g @ q
+    t = _tmul(q, gq)
+    w, v = np.linalg.eigh(0.5 * (t + np.swapaxes(t, -1, -2)))
+    # contiguous copies: numpy's batched matmul is only fast on BLAS-friendly layouts
+    w, v = np.ascontiguousarray(w[:, ::-1]), np.ascontiguousarray(v[:, :, ::-1])
+    return w, q @ v, gq @ v
+
+
+def _chebyshev(g, x, degree, upper):
+    """Chebyshev filter of ``degree`` damping [0, upper] (per matrix), in place where possible.
+
+    With ``G' = (2 / upper) G - I`` mapping [0, upper] to [-1, 1]: ``y1 = G' x``,
+    ``y_{k+1} = 2 G' y_k - y_{k-1}``; eigen-directions above ``upper`` grow like
+    ``T_k(2 lambda / upper - 1)``, those below stay bounded.
+    """
+    two_over = (2.0 / upper)[:, None, None]
+    y_prev = x
+    y = g @ x
+    y *= two_over
+    y -= x
+    for _ in range(degree - 1):
+        z = g @ y
+        z *= 2.0 * two_over
+        z -= y
+        z -= y
+        z -= y_prev
+        y_prev, y = y, z
+    return y
+
+
+def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: float = TOL,
+             max_steps: int = MAX_STEPS, degree: int = DEGREE,
+             extra: int = EXTRA) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Leading ``n`` eigenpairs of each symmetric positive semi-definite matrix in a stack.
+
+    Parameters
+    ----------
+    g : ndarray, shape (B, m, m)
+    n : int
+        Eigenpairs wanted; the iteration carries ``n + extra`` vectors (at most ``m``).
+    start : ndarray, shape (B, m, p), optional
+        Starting block; default ``g`` times a fixed block.
+
+    Returns
+    -------
+    w : ndarray, shape (B, p)
+        Ritz values, descending; the first ``n`` are the eigenvalues sought.
+    x : ndarray, shape (B, m, p)
+        Orthonormal Ritz vectors; the first ``n`` are the eigenvectors sought (the rest make a
+        good start for a nearby problem).
+    converged : ndarray of bool, shape (B,)
+        False where the convergence test was not met (the caller falls back).
+    """
+    bsz, m, _ = g.shape
+    p = min(n + extra, m)
+    if start is None:
+        x = g @ _start_block(m, p)
+    elif start.shape[-1] < p:
+        x = np.concatenate([start, g @ _start_block(m, p - start.shape[-1])], axis=-1)
+    else:
+        x = start[:, :, :p]
+    w_out, x_out = np.empty((bsz, p)), np.empty((bsz, m, p))
+    ok = np.zeros(bsz, dtype=bool)
+    active = np.arange(bsz)
+    ga = g
+    w, x, gx = _rayleigh_ritz(ga, x)
+    for step in range(max_steps + 1):
+        res = np.linalg.norm(gx[:, :, :n] - x[:, :, :n] * w[:, None, :n], axis=1).max(axis=1)
+        gap = w[:, n - 1] - w[:, n] if p > n else w[:, n - 1]
+        done = (gap > 0) & (res <= tol * gap)
+        if step == max_steps:
+            done[:] = True
+        idx = active[done]
+        w_out[idx], x_out[idx] = w[done], x[done]
+        ok[idx] = (gap[done] > 0) & (res[done] <= tol * gap[done])
+        if done.all():
+            break
+        keep = ~done
+        if not keep.all():
+            active, ga, w, x = active[keep], ga[keep], w[keep], x[keep]
+        upper = w[:, n] if p > n else 0.5 * w[:, n - 1]
+        w, x, gx = _rayleigh_ritz(ga, _chebyshev(ga, x, degree, upper))
+    return w_out, x_out, ok
+
+
+def _fallback(y, columns, order, bad, era_poles, mstd_poles, sv_era, sv_mstd):
+    """Recompute unconverged rows by the plain full SVD."""
+    from .era import era as era_plain
+    from .mstd import mstd as mstd_plain
+
+    if bad.any():
+        if era_poles is not None:
+            e = era_plain(y[bad], columns, order)
+            era_poles[bad], sv_era[bad] = e.poles, e.singular_values[:, :order]
+        if mstd_poles is not None:
+            m = mstd_plain(y[bad], columns, order)
+            mstd_poles[bad], sv_mstd[bad] = m.poles, m.singular_values[:, :order]
+
+
+def era_mstd(y: np.ndarray, columns: int, order: int,
+             methods: tuple[str, ...] = ("era", "mstd")) -> dict[str, PoleEstimate]:
+    """ERA and/or MSTD poles of every signal, sharing one structured Gram matrix.
+
+    Same conventions and poles as :func:`bench.kernels.era` and :func:`bench.kernels.mstd`
+    (to the convergence tolerance); ``singular_values`` holds only the ``order`` leading ones.
+    Signals are processed in blocks of ``BLOCK`` so that the working set stays in cache.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+    columns : int
+        Column count ``c`` of ERA's ``H1``.
+    order : int
+    methods : tuple of {"era", "mstd"}
+
+    Returns
+    -------
+    dict
+        Method name -> :class:`PoleEstimate` with leading batch shape of ``y``.
+    """
+    y = np.asarray(y, dtype=float)
+    lead, n_samp = y.shape[:-1], y.shape[-1]
+    check_columns(n_samp, columns, order)
+    y2 = y.reshape(-1, n_samp)
+    blocks = [_era_mstd_block(y2[s:s + BLOCK], columns, order, methods)
+              for s in range(0, max(len(y2), 1), BLOCK)]
+    return {m: PoleEstimate(np.concatenate([b[m].poles for b in blocks]).reshape(*lead, order),
+                            np.concatenate([b[m].singular_values for b in blocks])
+                            .reshape(*lead, order))
+            for m in blocks[0]}
+
+
+def _era_mstd_block(y2: np.ndarray, columns: int, order: int,
+                    methods: tuple[str, ...]) -> dict[str, PoleEstimate]:
+    """One block of :func:`era_mstd` (shape (B, N) in, flat outputs)."""
+    n_samp = y2.shape[-1]
+    bsz, rows = y2.shape[0], n_samp - columns
+    want_era, want_mstd = "era" in methods, "mstd" in methods
+    era_poles = np.empty((bsz, order), complex) if want_era else None
+    mstd_poles = np.empty((bsz, order), complex) if want_mstd else None
+    sv_era = np.empty((bsz, order)) if want_era else None
+    sv_mstd = np.empty((bsz, order)) if want_mstd else None
+    bad = np.zeros(bsz, dtype=bool)
+    n = order
+
+    if columns + 1 <= rows:  # column side: G = H^T H
+        g = hankel_gram(y2, rows, columns + 1)
+        start = None
+        if want_era:
+            wb, qb, ok = top_eigh(np.ascontiguousarray(g[:, :columns, :columns]), n)
+            w, q = wb[:, :n], qb[:, :, :n]
+            bad |= ~ok
+            m = g[:, :columns, 1:]
+            a = _tmul(q, m @ q) / w[:, :, None]
+            era_poles[:] = np.linalg.eigvals(a)
+            sv_era[:] = np.sqrt(np.maximum(w, 0.0))
+            start = g @ np.concatenate([qb, np.zeros((bsz, 1, qb.shape[-1]))], axis=1)
+        if want_mstd:
+            wb, vb, ok = top_eigh(g, n, start)
+            w, v = wb[:, :n], vb[:, :, :n]
+            bad |= ~ok
+            mstd_poles[:] = np.linalg.eigvals(shift_matrix(v))
+            sv_mstd[:] = np.sqrt(np.maximum(w, 0.0))
+    else:  # row side: K = Hr Hr^T with r + 1 rows and c columns
+        k = hankel_gram(y2, columns, rows + 1)
+        k1 = np.ascontiguousarray(k[:, :rows, :rows])  # batched matmul is slow on views
+        start = None
+        if want_era:
+            wb, pb, ok = top_eigh(k1, n)
+            w, p = wb[:, :n], pb[:, :, :n]
+            bad |= ~ok
+            nmat = k[:, 1:, :rows]
+            a = _tmul(p, nmat @ p) / w[:, None, :]
+            era_poles[:] = np.linalg.eigvals(a)
+            sv_era[:] = np.sqrt(np.maximum(w, 0.0))
+            start = pb
+        if want_mstd:
+            hl = y2[:, columns:columns + rows]  # last column of H: y[i + c]
+            kh = k1 + hl[:, :, None] * hl[:, None, :]
+            if start is not None:
+                start = kh @ start
+            wb, ub, ok = top_eigh(kh, n, start)
+            w, u = wb[:, :n], ub[:, :, :n]
+            bad |= ~ok
+            # H^T as a contiguous array: numpy's batched matmul is slow on strided views
+            ht = np.ascontiguousarray(np.swapaxes(hankel(y2, columns), -1, -2))
+            v = (ht @ u) / np.sqrt(w)[:, None, :]
+            mstd_poles[:] = np.linalg.eigvals(shift_matrix(v))
+            sv_mstd[:] = np.sqrt(np.maximum(w, 0.0))
+    _fallback(y2, columns, order, bad, era_poles, mstd_poles, sv_era, sv_mstd)
+    out = {}
+    if want_era:
+        out["era"] = PoleEstimate(era_poles, sv_era)
+    if want_mstd:
+        out["mstd"] = PoleEstimate(mstd_poles, sv_mstd)
+    return out
+
+
+__all__ = ["era_mstd", "hankel_gram", "leading_svd", "split_shifted", "top_eigh"]

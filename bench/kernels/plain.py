@@ -1,0 +1,42 @@
+"""The plain baseline: one full LAPACK SVD per realisation (``numpy.linalg.svd``, full matrices).
+
+The reference the fast kernels are measured and checked against (``mstd-bench perf``); the same
+formulas as :mod:`bench.kernels.era` and :mod:`bench.kernels.mstd`, without batching.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .hankel import check_columns, hankel, split_shifted
+from .mstd import shift_matrix
+from .subspace import PoleEstimate
+
+
+def era_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
+    """ERA poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    check_columns(y.shape[-1], columns, order)
+    poles = np.empty((len(y), order), complex)
+    svs = []
+    for k, row in enumerate(y):
+        h1, h2 = split_shifted(hankel(row, columns))
+        u, s, vt = np.linalg.svd(h1, full_matrices=True)
+        w = 1.0 / np.sqrt(s[:order])
+        a = w[:, None] * (u[:, :order].T @ h2 @ vt[:order].T) * w[None, :]
+        poles[k] = np.linalg.eigvals(a)
+        svs.append(s)
+    return PoleEstimate(poles, np.array(svs))
+
+
+def mstd_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
+    """MSTD poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    check_columns(y.shape[-1], columns, order)
+    poles = np.empty((len(y), order), complex)
+    svs = []
+    for k, row in enumerate(y):
+        _, s, vt = np.linalg.svd(hankel(row, columns), full_matrices=True)
+        poles[k] = np.linalg.eigvals(shift_matrix(vt[:order].T))
+        svs.append(s)
+    return PoleEstimate(poles, np.array(svs))
