@@ -225,6 +225,7 @@ def perf(
     scaling: Annotated[bool, typer.Option(help="Also time against N and realisations.")] = True,
     out: Annotated[Path, typer.Option(help="Directory for perf.csv and perf.json.")] = Path(
         "results/perf"),
+    repeats: Annotated[int, typer.Option(min=1, help="Interleaved timing rounds (median).")] = 3,
 ) -> None:
     """Benchmark the fast kernels against the plain loop (ratios measured in this one run).
 
@@ -250,7 +251,7 @@ def perf(
     def log(msg: str) -> None:
         typer.echo(msg, err=True)
 
-    rows = _perf.throughput(cfg, log)
+    rows = _perf.throughput(cfg, log, repeats=1 if quick else repeats)
     counts = (100, 1000) if quick else (1000, 100_000)
     rows += _perf.memory(cfg, counts, log)
     if scaling:
@@ -269,6 +270,7 @@ def perf(
     mem = table[table.section == "memory"]
     typer.echo(f"grid: {cfg.name}, {int(loop.estimates)} estimates; machine: "
                f"{_perf.machine()['cpu']}, {_perf.machine()['cores']} cores")
+    typer.echo(f"timing: median of {int(loop.repeats)} interleaved round(s)")
     typer.echo(f"plain loop (1 process): {loop.estimates_per_second:10.0f} estimates/s")
     typer.echo(f"fast, 1 worker:         {f1.estimates_per_second:10.0f} estimates/s "
                f"({f1.speedup_vs_loop:.1f}x the loop)")

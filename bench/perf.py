@@ -70,27 +70,39 @@ def warm_up(jobs: int) -> None:
         Parallel(n_jobs=jobs)(delayed(os.getpid)() for _ in range(2 * jobs))
 
 
-def throughput(config: Config, log: Callable[[str], None]) -> list[dict]:
-    """Loop (1 process) versus fast (1 and 2 workers) on the config's grid."""
-    rows = []
-    loop_cfg = _variant(config, "loop")
-    log(f"plain loop, 1 process: {_estimates(loop_cfg)} estimates ...")
-    ref, t_loop = _timed(loop_cfg, 1)
+def throughput(config: Config, log: Callable[[str], None], repeats: int = 3) -> list[dict]:
+    """Loop (1 process) versus fast (1 and 2 workers) on the config's grid.
+
+    The three variants are timed in turn, ``repeats`` rounds, and each reports the median
+    (with the fastest and slowest round): a shared machine's speed drifts by tens of percent
+    over minutes, and interleaving exposes every variant to the same drift.
+    """
     n = _estimates(config)
-    rows.append({"section": "throughput", "variant": "loop", "jobs": 1, "seconds": t_loop,
-                 "estimates": n, "samples": config.signal.samples,
-                 "realisations": config.sweep.realisations})
-    for jobs in (1, 2):
-        warm_up(jobs)
-        log(f"fast kernels, {jobs} worker(s) ...")
-        res, t = _timed(_variant(config, "fast"), jobs)
-        dd, nan_d = _max_diff(res.damping, ref.damping)
-        df, nan_f = _max_diff(res.frequency_hz, ref.frequency_hz)
-        rows.append({"section": "throughput", "variant": "fast", "jobs": jobs, "seconds": t,
-                     "estimates": n, "samples": config.signal.samples,
-                     "realisations": config.sweep.realisations,
-                     "max_abs_diff_damping": dd, "max_abs_diff_frequency_hz": df,
-                     "nan_pattern_differences": nan_d + nan_f})
+    variants = [("loop", 1), ("fast", 1), ("fast", 2)]
+    times: dict[tuple[str, int], list[float]] = {v: [] for v in variants}
+    results = {}
+    warm_up(2)
+    for rnd in range(repeats):
+        for alg, jobs in variants:
+            log(f"round {rnd + 1}/{repeats}: {alg}, {jobs} worker(s), {n} estimates ...")
+            res, t = _timed(_variant(config, alg), jobs)
+            times[(alg, jobs)].append(t)
+            results[(alg, jobs)] = res
+    ref = results[("loop", 1)]
+    rows = []
+    for alg, jobs in variants:
+        ts = np.array(times[(alg, jobs)])
+        row = {"section": "throughput", "variant": alg, "jobs": jobs,
+               "seconds": float(np.median(ts)), "seconds_min": float(ts.min()),
+               "seconds_max": float(ts.max()), "repeats": repeats, "estimates": n,
+               "samples": config.signal.samples, "realisations": config.sweep.realisations}
+        if alg != "loop":
+            res = results[(alg, jobs)]
+            dd, nan_d = _max_diff(res.damping, ref.damping)
+            df, nan_f = _max_diff(res.frequency_hz, ref.frequency_hz)
+            row.update(max_abs_diff_damping=dd, max_abs_diff_frequency_hz=df,
+                       nan_pattern_differences=nan_d + nan_f)
+        rows.append(row)
     return rows
 
 

@@ -145,7 +145,9 @@ def execute(
         for u in units:
             on_unit(run_unit(config, u))
         return
-    parallel = Parallel(n_jobs=jobs, return_as="generator_unordered")
+    # one unit per dispatch: units are coarse (0.1 s and up) and come costliest first, and
+    # joblib's automatic batching would undo that order and leave one worker idle at the end
+    parallel = Parallel(n_jobs=jobs, return_as="generator_unordered", batch_size=1)
     for res in parallel(delayed(run_unit)(config, u) for u in units):
         on_unit(res)
 

@@ -177,3 +177,17 @@ def test_dask_backend_needs_a_scheduler(tmp_path):
     res = runner.invoke(app, ["run", str(SMOKE), "--out", str(tmp_path / "x"), "--backend", "dask"])
     assert res.exit_code == 2 and "--scheduler" in res.output
     assert not (tmp_path / "x").exists()
+
+
+def test_perf_quick_measures_against_the_plain_loop(tmp_path):
+    # no timing is asserted: the oracle is that the fast path agrees with the plain loop
+    res = runner.invoke(app, ["perf", "--config", str(SMOKE), "--quick", "--no-scaling",
+                              "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    perf = pd.read_csv(tmp_path / "perf.csv")
+    thr = perf[perf.section == "throughput"]
+    assert set(zip(thr.variant, thr.jobs, strict=True)) == {("loop", 1), ("fast", 1), ("fast", 2)}
+    fast = thr[thr.variant == "fast"]
+    assert (fast.max_abs_diff_damping < 1e-9).all() and (fast.nan_pattern_differences == 0).all()
+    mem = perf[perf.section == "memory"]
+    assert len(mem) == 2 and (mem.peak_rss_mib > 0).all()

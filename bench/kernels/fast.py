@@ -21,7 +21,7 @@ under a change of basis of ``S2``, so the poles are those of the plain full-SVD 
 What is guaranteed
 ------------------
 Each matrix iterates until the Ritz residuals of its ``order`` leading pairs satisfy
-``max_j ||G x_j - theta_j x_j|| <= tol * (theta_n - theta_{n+1})`` (``tol = 1e-13``), which bounds
+``max_j ||G x_j - theta_j x_j|| <= tol * (theta_n - theta_{n+1})`` (``tol = 1e-11``), which bounds
 the sine of the angle to the exact subspace by about ``tol`` (Davis–Kahan, with the Ritz gap as the
 gap estimate). A matrix that has not met the test after ``max_steps`` filter steps is recomputed by
 the plain full SVD. Every matrix is iterated on its own (its work never depends on the other
@@ -39,11 +39,13 @@ from .hankel import check_columns, hankel, split_shifted
 from .mstd import shift_matrix
 from .subspace import PoleEstimate, leading_svd
 
-TOL = 1e-13
+TOL = 1e-11
 MAX_STEPS = 60
-DEGREE = 4
+DEGREE = 4  # per filter step: keeps the filtered block well conditioned (spread ~1e3)
 EXTRA = 2
-BLOCK = 32  # signals per block: keeps the Gram matrices of a block in L2 cache
+KRYLOV = 3  # Krylov vectors added to a warm start for the one-column-larger problem
+BLOCK = 16  # signals per block: keeps the Gram matrices of a block in L2 cache (also when two
+#            workers share the machine: measured best of 8, 16, 32, 64)
 _STRUCTURED_FROM = 400  # Gram size above which the O(N m) structured sums win over dsyrk
 
 
@@ -71,32 +73,30 @@ def hankel_gram(y: np.ndarray, length: int, size: int) -> np.ndarray:
     out = np.empty((b, size, size))
     diag = np.arange(size)
     if size <= _STRUCTURED_FROM:
-        # one gather makes every Hs contiguous; Hs^T is then Fortran-ordered, which dsyrk
-        # (trans=1: A^T A) takes without another copy
-        hs = y[:, np.arange(size)[:, None] + np.arange(length)[None, :]]
+        # one gather lays every Hs out Fortran-ordered (as Hs^T, C-ordered), the layout
+        # dsyrk takes without a copy; then symmetrise the upper triangle it fills
+        hs_t = y[:, np.arange(length)[:, None] + np.arange(size)[None, :]]
         for k in range(b):
-            u = _dsyrk(1.0, hs[k].T, trans=1)  # upper triangle; lower left 0
-            np.add(u, u.T, out=out[k])
-            out[k].flat[::size + 1] = u.flat[::size + 1]
+            out[k] = _dsyrk(1.0, hs_t[k].T)
+        out += np.swapaxes(np.triu(out, 1), -1, -2)
         return out
-    else:
-        out[:] = 0.0
-        for k in range(b):
-            # lag-d running sums: M[i, i + d] = S_d[i + length] - S_d[i]
-            row = y[k]
-            padded = np.concatenate([row, np.zeros(size)])
-            lagged = sliding_window_view(padded, size)[:n]  # [t, d] = y[t + d]
-            sums = np.zeros((n + 1, size))
-            np.cumsum(row[:, None] * lagged, axis=0, out=sums[1:])
-            diffs = sums[length:length + size] - sums[:size]  # [i, d]
-            # write diffs[i, d] to out[k, i, i + d] through a skewed view of the row-major buffer
-            flat = out[k].reshape(-1)
-            skew = np.lib.stride_tricks.as_strided(
-                flat, shape=(size, size), strides=((size + 1) * flat.itemsize, flat.itemsize))
-            mask = diag[:, None] + diag[None, :] < size
-            skew[mask] = diffs[mask]
-            out[k] += out[k].T.copy()
-            out[k].flat[::size + 1] *= 0.5
+    out[:] = 0.0
+    for k in range(b):
+        # lag-d running sums: M[i, i + d] = S_d[i + length] - S_d[i]
+        row = y[k]
+        padded = np.concatenate([row, np.zeros(size)])
+        lagged = sliding_window_view(padded, size)[:n]  # [t, d] = y[t + d]
+        sums = np.zeros((n + 1, size))
+        np.cumsum(row[:, None] * lagged, axis=0, out=sums[1:])
+        diffs = sums[length:length + size] - sums[:size]  # [i, d]
+        # write diffs[i, d] to out[k, i, i + d] through a skewed view of the row-major buffer
+        flat = out[k].reshape(-1)
+        skew = np.lib.stride_tricks.as_strided(
+            flat, shape=(size, size), strides=((size + 1) * flat.itemsize, flat.itemsize))
+        mask = diag[:, None] + diag[None, :] < size
+        skew[mask] = diffs[mask]
+        out[k] += out[k].T.copy()
+        out[k].flat[::size + 1] *= 0.5
     return out
 
 
@@ -154,8 +154,9 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
     g : ndarray, shape (B, m, m)
     n : int
         Eigenpairs wanted; the iteration carries ``n + extra`` vectors (at most ``m``).
-    start : ndarray, shape (B, m, p), optional
-        Starting block; default ``g`` times a fixed block.
+    start : ndarray, shape (B, m, k), optional
+        Starting block; default ``g`` times a fixed block. A wider block (k > n + extra) is
+        reduced by one Rayleigh–Ritz step to its ``n + extra`` leading Ritz vectors.
 
     Returns
     -------
@@ -174,12 +175,15 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
     elif start.shape[-1] < p:
         x = np.concatenate([start, g @ _start_block(m, p - start.shape[-1])], axis=-1)
     else:
-        x = start[:, :, :p]
+        x = start
     w_out, x_out = np.empty((bsz, p)), np.empty((bsz, m, p))
     ok = np.zeros(bsz, dtype=bool)
     active = np.arange(bsz)
     ga = g
     w, x, gx = _rayleigh_ritz(ga, x)
+    if w.shape[1] > p:
+        w, x, gx = (np.ascontiguousarray(w[:, :p]), np.ascontiguousarray(x[:, :, :p]),
+                    np.ascontiguousarray(gx[:, :, :p]))
     for step in range(max_steps + 1):
         res = np.linalg.norm(gx[:, :, :n] - x[:, :, :n] * w[:, None, :n], axis=1).max(axis=1)
         gap = w[:, n - 1] - w[:, n] if p > n else w[:, n - 1]
@@ -197,6 +201,41 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
         upper = w[:, n] if p > n else 0.5 * w[:, n - 1]
         w, x, gx = _rayleigh_ritz(ga, _chebyshev(ga, x, degree, upper))
     return w_out, x_out, ok
+
+
+def _krylov(a, v, count):
+    """``[v, a v, ..., a^(count-1) v]`` for stacks, each column scaled to unit norm."""
+    cols = [v / np.linalg.norm(v, axis=1, keepdims=True)]
+    for _ in range(count - 1):
+        w = (a @ cols[-1][:, :, None])[:, :, 0]
+        cols.append(w / np.linalg.norm(w, axis=1, keepdims=True))
+    return np.stack(cols, axis=2)
+
+
+def _updated_start(k1, block, h):
+    """A start for the leading eigenvectors of ``K1 + h h^T`` from those of ``K1``.
+
+    The new eigenvectors are ``(lambda - K1)^-1 h`` (secular equation); outside the converged
+    block ``K1`` is small beside ``lambda``, so a few Krylov vectors ``K1^j h`` capture them
+    up to a factor (noise / signal eigenvalue) per vector.
+    """
+    return np.concatenate([block, _krylov(k1, h, KRYLOV)], axis=2)
+
+
+def _bordered_start(g, block):
+    """A start for the leading eigenvectors of ``G`` from those of its leading block ``G1``.
+
+    ``G = [[G1, g], [g^T, gamma]]``: the new eigenvectors are ``[x; xi]`` with
+    ``x = -xi (G1 - lambda)^-1 g``, spanned by the old block, Krylov vectors ``G1^j g`` and the
+    last coordinate.
+    """
+    bsz, m1, _ = block.shape
+    g1 = np.ascontiguousarray(g[:, :m1, :m1])
+    kry = _krylov(g1, np.ascontiguousarray(g[:, :m1, m1]), KRYLOV)
+    top = np.concatenate([block, kry], axis=2)
+    last = np.zeros((bsz, 1, top.shape[2] + 1))
+    last[:, 0, -1] = 1.0
+    return np.concatenate([np.concatenate([top, np.zeros((bsz, m1, 1))], axis=2), last], axis=1)
 
 
 def _fallback(y, columns, order, bad, era_poles, mstd_poles, sv_era, sv_mstd):
@@ -270,7 +309,7 @@ def _era_mstd_block(y2: np.ndarray, columns: int, order: int,
             a = _tmul(q, m @ q) / w[:, :, None]
             era_poles[:] = np.linalg.eigvals(a)
             sv_era[:] = np.sqrt(np.maximum(w, 0.0))
-            start = g @ np.concatenate([qb, np.zeros((bsz, 1, qb.shape[-1]))], axis=1)
+            start = _bordered_start(g, qb)
         if want_mstd:
             wb, vb, ok = top_eigh(g, n, start)
             w, v = wb[:, :n], vb[:, :, :n]
@@ -294,7 +333,7 @@ def _era_mstd_block(y2: np.ndarray, columns: int, order: int,
             hl = y2[:, columns:columns + rows]  # last column of H: y[i + c]
             kh = k1 + hl[:, :, None] * hl[:, None, :]
             if start is not None:
-                start = kh @ start
+                start = _updated_start(k1, start, hl)
             wb, ub, ok = top_eigh(kh, n, start)
             w, u = wb[:, :n], ub[:, :, :n]
             bad |= ~ok
