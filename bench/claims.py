@@ -101,10 +101,10 @@ def _c4(diff_sel, summ, snr, mode, ratio) -> list[dict]:
         abs_hi = np.maximum(np.abs(lo), np.abs(hi))
         abs_lo = np.where((lo > 0) | (hi < 0), np.minimum(np.abs(lo), np.abs(hi)), 0.0)
         s = summ[(summ.snr_db == snr) & (summ["mode"] == mode)]
-        piv = s.pivot_table(index="columns", columns="method", values=["rms_damping", "se_rms_damping"])
         cols = diff_sel["columns"].to_numpy()
-        rms = piv["rms_damping"].loc[cols].to_numpy()
-        se_rms = piv["se_rms_damping"].loc[cols].to_numpy()
+        wide = s.set_index(["columns", "method"])[["rms_damping", "se_rms_damping"]].unstack()
+        rms = wide["rms_damping"].reindex(cols).to_numpy()
+        se_rms = wide["se_rms_damping"].reindex(cols).to_numpy()
         kk = k[:, None]
         den_lo = np.min(rms - kk * se_rms, axis=1)
         den_hi = np.min(rms + kk * se_rms, axis=1)
@@ -113,7 +113,7 @@ def _c4(diff_sel, summ, snr, mode, ratio) -> list[dict]:
             r_lo = abs_lo / den_hi
             r_est = np.abs(d) / np.min(rms, axis=1)
         verdict = HOLDS if (r_hi < ratio).all() else FAILS if (r_lo > ratio).any() else UNDECIDED
-        worst = int(np.nanargmax(r_est))
+        worst = int(np.nanargmax(r_est)) if not np.isnan(r_est).all() else 0
         rows.append(_row("C4", f"|{col}| / min RMS < {ratio:g}", snr, mode, verdict,
                          f"ratio at c={int(cols[worst])} (largest)", float(r_est[worst]),
                          float(r_lo[worst]), float(r_hi[worst]),

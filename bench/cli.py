@@ -24,8 +24,8 @@ app = typer.Typer(
 )
 
 
-def _fail(message: str, code: int = 2) -> typer.Exit:
-    typer.echo(f"mstd-bench: error: {message}", err=True)
+def _fail(message: str, code: int = 2, prefix: str = "error: ") -> typer.Exit:
+    typer.echo(f"mstd-bench: {prefix}{message}", err=True)
     return typer.Exit(code)
 
 
@@ -77,10 +77,12 @@ def _run(config_path: Path, out: Path | None, jobs: int | None, realisations: in
         )
     except StoreError as exc:
         raise _fail(str(exc)) from None
+    except OSError as exc:
+        raise _fail(f"cannot write to {out}: {exc.strerror or exc}") from None
     except KeyboardInterrupt:
         raise _fail(
             f"interrupted; finished work is kept in {out}: re-run the same command to resume",
-            130,
+            130, prefix="",
         ) from None
     finally:
         if bar is not None:
@@ -88,12 +90,19 @@ def _run(config_path: Path, out: Path | None, jobs: int | None, realisations: in
     if not quiet:
         resumed = f", {outcome.resumed} resumed" if outcome.resumed else ""
         typer.echo(f"{config.name}: {outcome.units} work units{resumed} -> {out}")
-        if outcome.failures:
-            typer.echo(
-                f"warning: {outcome.failures} of {outcome.estimates} mode estimates failed "
-                "(no pole paired with the mode); see the 'failures' column of summary.csv",
-                err=True,
-            )
+    if outcome.failures:
+        typer.echo(
+            f"warning: {outcome.failures} of {outcome.estimates} mode estimates failed "
+            "(no pole paired with the mode); statistics use the rest: see the 'failures' "
+            "column of summary.csv",
+            err=True,
+        )
+    if outcome.empty_points:
+        typer.echo(
+            f"warning: {outcome.empty_points} (snr, columns, method, mode) points had no "
+            "successful realisation: their statistics are NaN",
+            err=True,
+        )
 
 
 @app.command()

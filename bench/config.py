@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .kernels import KERNEL_VERSION
 from .signals import Mode, SignalModel
 
 #: Version of the stored per-realisation work and tables; part of the config hash, so work
@@ -30,6 +31,7 @@ METHODS = ("era", "mstd")
 ALGORITHMS = ("fast", "svd", "loop")
 FREQUENCY_UNITS = ("rad/s", "Hz")
 DEFAULT_CHUNK = 250
+MAX_RESULT_BYTES = 8 * 2**30
 
 
 class ConfigError(ValueError):
@@ -58,6 +60,7 @@ class Estimate:
     methods: tuple[str, ...]
     order: int
     algorithm: str = "fast"
+    reference: str = "mstd"
 
 
 @dataclass(frozen=True)
@@ -87,10 +90,12 @@ class Config:
         return d
 
     def study_hash(self) -> str:
-        """Hash of everything that determines the results (not ``[run]``) and the format."""
+        """Hash of everything that determines the results: the config without ``[run]``, the
+        storage format version and the kernel version."""
         d = self.to_dict()
         del d["run"]
         d["format_version"] = FORMAT_VERSION
+        d["kernel_version"] = KERNEL_VERSION
         blob = json.dumps(d, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -227,12 +232,15 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
     if not isinstance(snr_raw, list) or not snr_raw:
         raise ConfigError("sweep.snr_db", snr_raw, "must be a non-empty list of numbers", source)
     snr = tuple(_float(v, f"sweep.snr_db[{i}]", source) for i, v in enumerate(snr_raw))
+    for i, v in enumerate(snr):
+        if not -100.0 <= v <= 200.0:
+            raise ConfigError(f"sweep.snr_db[{i}]", v, "must be within -100 .. 200 dB", source)
     _no_duplicates(snr, "sweep.snr_db", source)
     reals = _int(_required(sw, "realisations", "sweep.", source), "sweep.realisations", source, 1)
     seed = _int(_required(sw, "seed", "sweep.", source), "sweep.seed", source, 0)
 
     est = _table(doc, "estimate", source, required=False)
-    _unknown(est, ("methods", "order", "algorithm"), "estimate.", source)
+    _unknown(est, ("methods", "order", "algorithm", "reference"), "estimate.", source)
     methods_raw = est.get("methods", list(METHODS))
     if not isinstance(methods_raw, list) or not methods_raw:
         raise ConfigError("estimate.methods", methods_raw, "must be a non-empty list", source)
@@ -246,6 +254,10 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
     methods = tuple(methods_raw)
     _no_duplicates(methods, "estimate.methods", source)
     order = _int(est.get("order", 2 * len(modes)), "estimate.order", source, 2)
+    reference = est.get("reference", "mstd" if "mstd" in methods else methods[0])
+    if reference not in methods:
+        raise ConfigError("estimate.reference", reference,
+                          f"must be one of estimate.methods ({', '.join(methods)})", source)
     algorithm = est.get("algorithm", "fast")
     if algorithm not in ALGORITHMS:
         raise ConfigError("estimate.algorithm", algorithm,
@@ -262,6 +274,15 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
                 source,
             )
 
+    # every per-realisation estimate is kept in memory (damping and frequency, 8 bytes each)
+    need = 16 * reals * len(columns) * len(snr) * len(methods) * len(modes)
+    if need > MAX_RESULT_BYTES:
+        raise ConfigError(
+            "sweep.realisations", reals,
+            f"the per-realisation results would need {need / 2**30:.1f} GiB of memory (limit "
+            f"{MAX_RESULT_BYTES / 2**30:.0f} GiB): use fewer realisations or a smaller grid, "
+            "or split the study by seed", source)
+
     run = _table(doc, "run", source, required=False)
     _unknown(run, ("jobs", "chunk"), "run.", source)
     jobs = _int(run.get("jobs", 2), "run.jobs", source, 1)
@@ -271,7 +292,7 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
         name=name,
         signal=signal,
         sweep=Sweep(columns, snr, reals, seed),
-        estimate=Estimate(methods, order, algorithm),
+        estimate=Estimate(methods, order, algorithm, reference),
         run=Run(jobs, chunk),
     )
 

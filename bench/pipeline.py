@@ -28,6 +28,7 @@ class RunOutcome:
     resumed: int
     estimates: int
     failures: int
+    empty_points: int
     figures: list[Path]
 
 
@@ -88,8 +89,9 @@ def run_study(
     execute(config, todo, jobs, finished, backend=backend, scheduler=scheduler)
     sweep = assemble(config, results)
     summary = stats.summary_table(config, sweep)
-    differences = stats.differences_table(config, sweep)
-    trends = stats.trends_table(config, sweep)
+    ref = config.estimate.reference
+    differences = stats.differences_table(config, sweep, reference=ref)
+    trends = stats.trends_table(config, sweep, reference=ref)
     tables = {SUMMARY: summary, DIFFERENCES: differences, TRENDS: trends}
     if {"era", "mstd"} <= set(config.estimate.methods):
         tables[CLAIMS] = claims.evaluate(summary, differences, trends, config.signal.samples)
@@ -111,6 +113,7 @@ def run_study(
         resumed=resumed,
         estimates=int(summary.realisations.sum()),
         failures=int(summary.failures.sum()),
+        empty_points=int((summary.failures == summary.realisations).sum()),
         figures=figures,
     )
 

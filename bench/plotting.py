@@ -47,6 +47,9 @@ def plot_fig1(differences: pd.DataFrame, stem: Path, title: str | None = None) -
     snrs = list(dict.fromkeys(differences.snr_db))
     modes = sorted(differences["mode"].unique())
     pairs = list(dict.fromkeys(zip(differences.method, differences.reference, strict=True)))
+    # points where some realisations failed (fewer paired estimates) are marked with x
+    full = differences["paired"].max() if "paired" in differences else 0
+    failures_marked = "paired" in differences and (differences["paired"] < full).any()
     many = len(pairs) > 1
     for ax, (col, label) in zip(axes, panels, strict=True):
         for (method, _), grp in differences.groupby(["method", "reference"], sort=False):
@@ -64,12 +67,18 @@ def plot_fig1(differences: pd.DataFrame, stem: Path, title: str | None = None) -
                         ax.fill_between(sel["columns"], sel[col + "_ci_low"],
                                         sel[col + "_ci_high"], color=colour, alpha=0.15,
                                         linewidth=0)
+                    if "paired" in sel:
+                        short = sel[sel["paired"] < full]
+                        ax.plot(short["columns"], short[col], "x", color=colour, markersize=6)
         ax.axhline(0.0, color="black", linewidth=0.8)
         ax.set_xlabel("Hankel column count c (columns of $H_1$)")
         what = " / ".join(f"{m.upper()} − {r.upper()}" for m, r in pairs) or "difference"
         ax.set_ylabel(f"{what} of {label} (dimensionless)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, ncol=2)
+    if failures_marked:
+        fig.text(0.01, 0.01, "x: points where some realisations failed (see summary.csv)",
+                 fontsize=8)
     if title:
         fig.suptitle(title)
     return _save(fig, Path(stem))
@@ -98,6 +107,9 @@ def plot_efficiency(summary: pd.DataFrame, stem: Path, title: str | None = None)
                               & (summary.method == method)].sort_values("columns")
                 ax.plot(sel["columns"], sel["efficiency_damping"], color=_COLOURS[k % 6],
                         label=method.upper())
+                short = sel[sel.failures > 0]
+                ax.plot(short["columns"], short["efficiency_damping"], "x",
+                        color=_COLOURS[k % 6])
             ax.axhline(1.0, color="black", linewidth=0.8)
             ax.set_title(f"mode {mode}, {snr:g} dB", fontsize=9)
             ax.grid(alpha=0.3)

@@ -149,6 +149,8 @@ class RunStore:
             When the directory holds results of another study or format version and ``force``
             is false.
         """
+        if self.root.exists() and not self.root.is_dir():
+            raise StoreError(f"--out {self.root} exists and is not a directory")
         old = self.existing_manifest()
         foreign = old is not None and (
             old.get("study_hash") != self.hash or old.get("format_version") != FORMAT_VERSION
@@ -169,6 +171,9 @@ class RunStore:
             for name in (SUMMARY, DIFFERENCES, TRENDS, CLAIMS):
                 (self.root / name).unlink(missing_ok=True)
         self.chunk_dir.mkdir(exist_ok=True)
+        for stale in self.chunk_dir.glob(".*.tmp"):  # left by a killed run; never complete
+            stale.unlink(missing_ok=True)
+        resumable = sum(1 for _ in self.chunk_dir.glob("*.npz"))
         manifest = {
             "format_version": FORMAT_VERSION,
             "study_hash": self.hash,
@@ -178,10 +183,12 @@ class RunStore:
             "versions": versions(),
             "git": git_state(),
             "command": command,
+            "first_started_utc": (old or {}).get("first_started_utc") if resumable else None,
             "started_utc": utc_now(),
             "finished_utc": None,
             "status": "running",
         }
+        manifest["first_started_utc"] = manifest["first_started_utc"] or manifest["started_utc"]
         self.write_manifest(manifest)
         return manifest
 

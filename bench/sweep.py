@@ -11,6 +11,7 @@ No file I/O and no plotting here: a caller passes ``on_unit`` to store units as 
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -148,8 +149,11 @@ def execute(
     # one unit per dispatch: units are coarse (0.1 s and up) and come costliest first, and
     # joblib's automatic batching would undo that order and leave one worker idle at the end
     parallel = Parallel(n_jobs=jobs, return_as="generator_unordered", batch_size=1)
-    for res in parallel(delayed(run_unit)(config, u) for u in units):
-        on_unit(res)
+    with warnings.catch_warnings():
+        # on Ctrl-C joblib warns that queued units were cancelled: the caller reports that
+        warnings.filterwarnings("ignore", message=".*tasks which were still being processed")
+        for res in parallel(delayed(run_unit)(config, u) for u in units):
+            on_unit(res)
 
 
 def assemble(config: Config, results: Iterable[UnitResult]) -> SweepResult:

@@ -12,6 +12,10 @@ from .mstd import mstd, shift_matrix
 from .plain import era_loop, mstd_loop
 from .subspace import PoleEstimate, leading_svd
 
+#: Bumped whenever a kernel change can alter results (even in the last digit): stored work of
+#: another kernel version is never mixed into a run (it is part of the study hash).
+KERNEL_VERSION = 1
+
 #: Estimators by config name; each is ``f(y, columns, order) -> PoleEstimate``.
 ESTIMATORS = {"era": era, "mstd": mstd}
 #: The same estimators as one plain full SVD per realisation (the baseline).
@@ -43,6 +47,7 @@ def estimate_poles(y, columns: int, order: int, methods, algorithm: str = "fast"
 
 __all__ = [
     "ESTIMATORS",
+    "KERNEL_VERSION",
     "LOOP_ESTIMATORS",
     "era_loop",
     "era_mstd",

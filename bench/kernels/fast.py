@@ -21,7 +21,7 @@ under a change of basis of ``S2``, so the poles are those of the plain full-SVD 
 What is guaranteed
 ------------------
 Each matrix iterates until the Ritz residuals of its ``order`` leading pairs satisfy
-``max_j ||G x_j - theta_j x_j|| <= tol * (theta_n - theta_{n+1})`` (``tol = 1e-11``), which bounds
+``max_j ||G x_j - theta_j x_j|| <= tol * (theta_n - theta_{n+1})`` (``tol = 1e-13``), which bounds
 the sine of the angle to the exact subspace by about ``tol`` (Davis–Kahan, with the Ritz gap as the
 gap estimate). A matrix that has not met the test after ``max_steps`` filter steps is recomputed by
 the plain full SVD. Every matrix is iterated on its own (its work never depends on the other
@@ -39,7 +39,7 @@ from .hankel import check_columns, hankel, split_shifted
 from .mstd import shift_matrix
 from .subspace import PoleEstimate, leading_svd
 
-TOL = 1e-11
+TOL = 1e-13
 MAX_STEPS = 60
 DEGREE = 4  # per filter step: keeps the filtered block well conditioned (spread ~1e3)
 EXTRA = 2

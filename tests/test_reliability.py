@@ -1,0 +1,262 @@
+"""Reliability: bad input refused through the CLI, interruption and exact resume, no mixing,
+low-SNR failures counted."""
+
+import copy
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import study_doc
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from test_config import BAD, _set, _shown
+from toml_writer import dumps
+from typer.testing import CliRunner
+
+from bench.cli import app
+
+runner = CliRunner()
+
+
+def write(tmp_path, doc, name="c.toml"):
+    path = tmp_path / name
+    path.write_text(dumps(doc))
+    return path
+
+
+@pytest.mark.parametrize(("path", "value", "field", "rule"), BAD, ids=[b[0] + "=" + repr(b[1]) for b in BAD])
+def test_every_validation_rule_through_the_cli(tmp_path, path, value, field, rule):
+    doc = copy.deepcopy(study_doc())
+    _set(doc, path, value)
+    cfg = write(tmp_path, doc)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    assert f"{field} = {_shown(value)!r}: " in res.output and rule in res.output
+    assert "Traceback" not in res.output
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["--jobs", "0"], "--jobs"), (["--realisations", "0"], "--realisations"),
+    (["--seed", "-1"], "--seed"), (["--jobs", "two"], "--jobs"),
+])
+def test_bad_cli_options(tmp_path, args, needle):
+    cfg = write(tmp_path, study_doc())
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(tmp_path / "o"), *args])
+    assert res.exit_code == 2 and needle in res.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_out_is_a_file(tmp_path):
+    cfg = write(tmp_path, study_doc())
+    (tmp_path / "f").write_text("x")
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(tmp_path / "f")])
+    assert res.exit_code == 2 and "not a directory" in res.output
+
+
+def _mutations():
+    """Malformed documents: a valid small study with one field deleted, retyped or replaced."""
+    base = study_doc(columns=[80], snr_db=[10.0], realisations=2)
+    paths = ["name", "signal.samples", "signal.dt", "signal.frequency_unit", "signal.modes",
+             "signal.modes.0.damping", "signal.modes.1.frequency", "sweep.columns",
+             "sweep.snr_db", "sweep.realisations", "sweep.seed", "estimate.methods",
+             "estimate.order", "run.jobs", "run.chunk"]
+    values = st.one_of(
+        st.none(), st.booleans(), st.integers(-10, 300), st.sampled_from([-10**9, 10**9]),
+        st.text(max_size=8),
+        st.floats(allow_nan=True, allow_infinity=True), st.lists(st.integers(-5, 300), max_size=3),
+        st.dictionaries(st.text(max_size=5), st.integers(), max_size=2),
+    )
+    return st.tuples(st.just(base), st.sampled_from(paths), values)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(case=_mutations())
+def test_malformed_configs_never_traceback(tmp_path, case):
+    base, path, value = case
+    doc = copy.deepcopy(base)
+    try:
+        _set(doc, path, value)
+    except (KeyError, IndexError, TypeError):
+        return
+    cfg = tmp_path / "h.toml"
+    try:
+        cfg.write_text(dumps(doc))
+    except TypeError:
+        return
+    out = tmp_path / f"o{abs(hash((path, repr(value))))}"
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--quiet", "--jobs", "1"])
+    assert res.exit_code in (0, 2), res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
+    if res.exit_code == 2:
+        assert res.output.startswith("mstd-bench: error: ") or "Usage" in res.output
+        assert not out.exists()
+    else:
+        assert (out / "summary.csv").exists()
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(text=st.text(max_size=200))
+def test_garbage_files_never_traceback(tmp_path, text):
+    cfg = tmp_path / "g.toml"
+    cfg.write_text(text, encoding="utf-8")
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(tmp_path / "never"), "--quiet"])
+    assert res.exit_code == 2 and res.output.startswith("mstd-bench: error: ")
+    assert not (tmp_path / "never").exists()
+
+
+# ------------------------------------------------------------------ interruption and resume
+
+SLOW = study_doc(columns=list(range(60, 141, 4)), snr_db=[10.0, 5.0], realisations=300)
+SLOW["run"] = {"jobs": 2, "chunk": 3}
+TABLES = ["summary.csv", "differences.csv", "trends.csv", "claims.csv"]
+
+
+def _cli(*args):
+    return [sys.executable, "-m", "bench", *args]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ref")
+    cfg = write(d, SLOW)
+    subprocess.run(_cli("run", str(cfg), "--out", str(d / "run"), "--quiet", "--jobs", "1"),
+                   check=True, capture_output=True)
+    return cfg, d / "run"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_interrupted_run_resumes_to_identical_tables(uninterrupted, tmp_path, sig):
+    cfg, ref = uninterrupted
+    out = tmp_path / "run"
+    # a shell that starts jobs in the background ignores SIGINT for them, and exec keeps an
+    # ignored signal ignored: restore the default so the child behaves as at a terminal
+    proc = subprocess.Popen(_cli("run", str(cfg), "--out", str(out), "--quiet"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        done = len(list((out / "chunks").glob("*.npz"))) if (out / "chunks").exists() else 0
+        if done >= 20 or proc.poll() is not None:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run finished before it could be interrupted"
+    # to the whole process group, as Ctrl-C or a batch system's hard kill do (the workers too)
+    os.killpg(proc.pid, sig)
+    _, err = proc.communicate(timeout=60)
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130, err
+        assert "re-run the same command to resume" in err and "Traceback" not in err
+        assert "Warning" not in err
+    else:
+        assert proc.returncode == -signal.SIGKILL
+    assert not (out / "summary.csv").exists()
+    kept = len(list((out / "chunks").glob("*.npz")))
+    assert kept >= 20
+    res = subprocess.run(_cli("run", str(cfg), "--out", str(out)), capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "resumed" in res.stdout
+    for name in TABLES:
+        assert (out / name).read_bytes() == (ref / name).read_bytes(), name
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "complete" and manifest["resumed_units"] >= 20
+
+
+def test_another_study_into_the_same_directory_is_refused(uninterrupted, tmp_path):
+    _, ref = uninterrupted
+    out = tmp_path / "run"
+    first = write(tmp_path, study_doc(columns=[80], realisations=3), "a.toml")
+    other = write(tmp_path, study_doc(columns=[80], realisations=3, seed=99), "b.toml")
+    assert runner.invoke(app, ["run", str(first), "--out", str(out), "--quiet"]).exit_code == 0
+    before = (out / "summary.csv").read_bytes()
+    res = runner.invoke(app, ["run", str(other), "--out", str(out)])
+    assert res.exit_code == 2 and "another study" in res.output and "--force" in res.output
+    assert (out / "summary.csv").read_bytes() == before  # untouched
+    res = runner.invoke(app, ["run", str(other), "--out", str(out), "--force", "--quiet"])
+    assert res.exit_code == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["seed"] == 99 and manifest["resumed_units"] == 0
+
+
+def test_work_of_another_kernel_version_is_not_mixed_in(tmp_path, monkeypatch):
+    import bench.config as config_mod
+
+    cfg = write(tmp_path, study_doc(columns=[80], realisations=3))
+    out = tmp_path / "run"
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(out), "--quiet"]).exit_code == 0
+    monkeypatch.setattr(config_mod, "KERNEL_VERSION", 999)
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out)])
+    assert res.exit_code == 2 and "another study or format version" in res.output
+
+
+# ------------------------------------------------------------------ hard numerical cases
+
+
+@pytest.mark.parametrize(("snr", "order"), [(-5.0, 4), (-10.0, 6)])  # the latter over-specified
+def test_low_snr_run_counts_failures_consistently(tmp_path, snr, order):
+    doc = study_doc(columns=[60, 100, 140], snr_db=[snr], realisations=60)
+    doc["estimate"]["order"] = order
+    cfg = write(tmp_path, doc)
+    out = tmp_path / "low"
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--jobs", "1"])
+    assert res.exit_code == 0, res.output
+    summary = pd.read_csv(out / "summary.csv")
+    assert summary.failures.sum() > 0, "at -5 dB some realisations should miss a mode"
+    assert "mode estimates failed" in res.output
+    # failures agree with the NaNs of the stored per-realisation arrays
+    nan = {}
+    for f in (out / "chunks").glob("*.npz"):
+        c = int(f.name[1:6])
+        with np.load(f) as z:
+            nan[c] = nan.get(c, 0) + np.isnan(z["damping"]).sum(axis=2)  # (methods, snr, modes)
+    for c, counts in nan.items():
+        rows = summary[summary["columns"] == c].sort_values(["method", "mode"])
+        np.testing.assert_array_equal(rows.failures.to_numpy(), counts[:, 0, :].ravel())
+    ok = summary[summary.failures < summary.realisations]
+    assert ok.mean_damping.notna().all()
+
+
+def test_all_failure_point_gives_nan_not_a_crash(tmp_path):
+    # a mode far from anything the data hold at order 2: the single pole pair goes to the
+    # nearer mode, the other never finds a partner
+    doc = study_doc(columns=[100], snr_db=[20.0], realisations=4)
+    doc["estimate"]["order"] = 2
+    cfg = write(tmp_path, doc)
+    out = tmp_path / "nan"
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--jobs", "1"])
+    assert res.exit_code == 0, res.output
+    summary = pd.read_csv(out / "summary.csv")
+    empty = summary[summary.failures == summary.realisations]
+    assert len(empty) > 0 and empty.mean_damping.isna().all()
+    assert "no successful realisation" in res.output
+    assert (out / "fig1.png").exists()
+
+
+def test_python_api_refuses_non_finite_input():
+    import bench
+
+    with pytest.raises(ValueError, match="NaN or infinity"):
+        bench.identify(np.array([0.0, 1.0, np.inf] * 20), dt=0.1, order=2, columns=10)
+
+
+def test_resume_after_units_of_a_different_chunk_size(tmp_path):
+    # chunk size is not part of the study: stored units of another chunking are ignored
+    # (recomputed), never mixed, and the tables are identical
+    doc = study_doc(columns=[80, 120], realisations=10)
+    a = write(tmp_path, doc, "a.toml")
+    doc["run"]["chunk"] = 3
+    b = write(tmp_path, doc, "b.toml")
+    out = tmp_path / "r"
+    assert runner.invoke(app, ["run", str(a), "--out", str(out), "--quiet"]).exit_code == 0
+    first = (out / "summary.csv").read_bytes()
+    assert runner.invoke(app, ["run", str(b), "--out", str(out), "--quiet"]).exit_code == 0
+    assert (out / "summary.csv").read_bytes() == first
+
