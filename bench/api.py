@@ -48,7 +48,8 @@ def identify(y, *, dt: float, order: int, columns: int, method: str = "mstd") ->
     columns : int
         Column count ``c`` of ERA's ``H1``; ``H`` is ``(N - c) x (c + 1)`` with
         ``H[i, j] = y[i + j]`` (see :mod:`bench.kernels.hankel`).
-    method : {"era", "mstd"}
+    method : {"era", "mstd", "ls", "kung", "tls-esprit", "mstd-iter"}
+        See :mod:`bench.kernels.family` for the estimators beyond ERA and MSTD.
 
     Returns
     -------

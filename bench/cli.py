@@ -227,6 +227,91 @@ def compare(
 
 
 @app.command()
+def identify(
+    data: Annotated[Path, typer.Argument(help="CSV/text (one column per channel) or .npy file.")],
+    dt: Annotated[float | None, typer.Option(help="Sampling interval (s).")] = None,
+    order: Annotated[int, typer.Option(help="Model order: twice the number of modes.")] = 4,
+    columns: Annotated[int | None, typer.Option(
+        help="Column count c of H1 [default: N // 2].")] = None,
+    method: Annotated[str, typer.Option(help="era, mstd, ls, kung, tls-esprit, mstd-iter.")] = "mstd",
+    time_column: Annotated[int | None, typer.Option(
+        help="1-based column holding time (s); gives --dt.")] = None,
+    delimiter: Annotated[str, typer.Option(help="Field separator of a text file.")] = ",",
+    fmt: Annotated[str, typer.Option("--format", help="table, csv or json.")] = "table",
+    plot: Annotated[Path | None, typer.Option(help="Write a singular-value plot (PNG/PDF).")] = None,
+    show: Annotated[int, typer.Option(help="Leading singular values printed.")] = 10,
+) -> None:
+    """Identify modes of a measured free-decay or impulse response, channel by channel.
+
+    Prints frequency (Hz) and damping ratio of each oscillatory pole, in ascending frequency,
+    and the leading singular values of the decomposed Hankel matrix: a clear drop after the
+    order-th supports the order.
+    """
+    import json as _json
+
+    import numpy as np
+
+    from .api import identify as _identify
+    from .datafile import DataError, read_record
+    from .kernels import ESTIMATORS
+
+    if fmt not in ("table", "csv", "json"):
+        raise _fail(f"--format = {fmt!r}: must be table, csv or json")
+    if method not in ESTIMATORS:
+        raise _fail(f"--method = {method!r}: must be one of {', '.join(ESTIMATORS)}")
+    if order < 2 or order % 2:
+        raise _fail(f"--order = {order}: must be an even integer >= 2")
+    try:
+        rec = read_record(data, dt=dt, time_column=time_column, delimiter=delimiter)
+    except DataError as exc:
+        raise _fail(str(exc)) from None
+    n = rec.samples.shape[0]
+    c = columns if columns is not None else n // 2
+    if c < order or n - c < order:
+        raise _fail(f"--columns = {c} with {n} samples gives H1 of {n - c} x {c}; both sides "
+                    f"must be >= --order {order} (the record needs at least {2 * order} samples)")
+    results = []
+    for j, name in enumerate(rec.channels):
+        r = _identify(rec.samples[:, j], dt=rec.dt, order=order, columns=c, method=method)
+        results.append((name, r))
+    if plot is not None:
+        from .plotting import plot_singular_values
+
+        try:
+            plot_singular_values({nm: r.singular_values for nm, r in results}, order, plot)
+        except (OSError, ValueError) as exc:
+            raise _fail(f"--plot {plot}: {exc}") from None
+    if fmt == "json":
+        payload = {"file": str(data), "dt": rec.dt, "samples": n, "columns": c, "order": order,
+                   "method": method, "channels": [
+                       {"channel": nm,
+                        "modes": [{"mode": k + 1,
+                                   "frequency_hz": None if np.isnan(f) else float(f),
+                                   "damping": None if np.isnan(d) else float(d)}
+                                  for k, (f, d) in enumerate(zip(r.frequency_hz, r.damping,
+                                                                 strict=True))],
+                        "singular_values": r.singular_values[:show].tolist()}
+                       for nm, r in results]}
+        typer.echo(_json.dumps(payload, indent=2))
+        return
+    if fmt == "csv":
+        typer.echo("channel,mode,frequency_hz,damping")
+        for nm, r in results:
+            for k, (f, d) in enumerate(zip(r.frequency_hz, r.damping, strict=True)):
+                typer.echo(f"{nm},{k + 1},{float(f)!r},{float(d)!r}")
+        return
+    typer.echo(f"{data}: {n} samples, dt = {rec.dt:g} s, {method.upper()}, order {order}, "
+               f"H1 {n - c} x {c}")
+    for nm, r in results:
+        typer.echo(f"\nchannel {nm}")
+        typer.echo(f"  {'mode':>4}  {'frequency (Hz)':>16}  {'damping ratio':>14}")
+        for k, (f, d) in enumerate(zip(r.frequency_hz, r.damping, strict=True)):
+            typer.echo(f"  {k + 1:>4}  {f:>16.8g}  {d:>14.6g}")
+        sv = ", ".join(f"{v:.4g}" for v in r.singular_values[:show])
+        typer.echo(f"  leading singular values: {sv}")
+
+
+@app.command()
 def perf(
     config: Annotated[Path, typer.Option(help="Study whose grid is timed.")] = Path(
         "configs/fig1.toml"),

@@ -24,7 +24,7 @@ from .signals import Mode, SignalModel
 #: stored by an incompatible version is never mixed in.
 FORMAT_VERSION = 1
 
-METHODS = ("era", "mstd")
+METHODS = ("era", "mstd", "ls", "kung", "tls-esprit", "mstd-iter")
 #: Linear-algebra paths: "fast" (structured Gram + filtered subspace iteration, exact to its
 #: convergence test, plain-SVD fallback), "svd" (batched LAPACK SVD), "loop" (one full SVD per
 #: realisation: the plain baseline).
@@ -241,7 +241,7 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
 
     est = _table(doc, "estimate", source, required=False)
     _unknown(est, ("methods", "order", "algorithm", "reference"), "estimate.", source)
-    methods_raw = est.get("methods", list(METHODS))
+    methods_raw = est.get("methods", ["era", "mstd"])
     if not isinstance(methods_raw, list) or not methods_raw:
         raise ConfigError("estimate.methods", methods_raw, "must be a non-empty list", source)
     for i, m in enumerate(methods_raw):

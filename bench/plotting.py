@@ -121,3 +121,21 @@ def plot_efficiency(summary: pd.DataFrame, stem: Path, title: str | None = None)
     if title:
         fig.suptitle(title)
     return _save(fig, Path(stem))
+
+
+def plot_singular_values(values: dict, order: int, path: Path) -> Path:
+    """Singular values of each channel's Hankel matrix (log scale) with the order marked."""
+    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    for k, (name, sv) in enumerate(values.items()):
+        idx = range(1, len(sv) + 1)
+        ax.semilogy(idx, sv, "o-", markersize=3, color=_COLOURS[k % 6], label=str(name))
+    ax.axvline(order + 0.5, color="black", linestyle="--", linewidth=0.8,
+               label=f"order {order}")
+    ax.set_xlabel("index")
+    ax.set_ylabel("singular value (units of y)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    path = Path(path)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return path

@@ -58,3 +58,54 @@ def paired_modal(z: np.ndarray, dt: float, s_true: np.ndarray) -> tuple[np.ndarr
 
 def estimate_one(y, columns, order, method, dt, s_true):
     return paired_modal(POLES[method](y, columns, order), dt, s_true)
+
+
+def ls_poles(y: np.ndarray, columns: int, order: int) -> np.ndarray:
+    """Prony: least squares for y[k+n] = -sum a_i y[k+i], roots of the polynomial."""
+    n = order
+    rows = len(y) - n
+    a = np.array([[y[k + i] for i in range(n)] for k in range(rows)])
+    b = np.array([y[k + n] for k in range(rows)])
+    coef = np.linalg.lstsq(a, -b, rcond=None)[0]
+    return np.roots(np.concatenate([[1.0], coef[::-1]]))
+
+
+def kung_poles(y: np.ndarray, columns: int, order: int) -> np.ndarray:
+    u = np.linalg.svd(hankel_loop(y, columns), full_matrices=True)[0][:, :order]
+    return np.linalg.eigvals(np.linalg.lstsq(u[:-1], u[1:], rcond=None)[0])
+
+
+def tls_esprit_poles(y: np.ndarray, columns: int, order: int) -> np.ndarray:
+    s = np.linalg.svd(hankel_loop(y, columns), full_matrices=True)[2][:order].T
+    v = np.linalg.svd(np.hstack([s[:-1], s[1:]]), full_matrices=True)[2].T
+    n = order
+    return np.linalg.eigvals(-v[:n, n:] @ np.linalg.inv(v[n:, n:]))
+
+
+def cadzow_loop(y: np.ndarray, columns: int, order: int, tol: float, max_it: int) -> np.ndarray:
+    cur = np.array(y, dtype=float)
+    for _ in range(max_it):
+        u, s, vt = np.linalg.svd(hankel_loop(cur, columns), full_matrices=False)
+        low = (u[:, :order] * s[:order]) @ vt[:order]
+        new = np.zeros_like(cur)
+        counts = np.zeros_like(cur)
+        for i in range(low.shape[0]):
+            for j in range(low.shape[1]):
+                new[i + j] += low[i, j]
+                counts[i + j] += 1
+        new /= counts
+        change = np.linalg.norm(new - cur) / np.linalg.norm(cur)
+        cur = new
+        if change < tol:
+            break
+    return cur
+
+
+def mstd_iter_poles(y: np.ndarray, columns: int, order: int) -> np.ndarray:
+    from bench.kernels.family import CADZOW_MAX, CADZOW_TOL
+
+    return mstd_poles(cadzow_loop(y, columns, order, CADZOW_TOL, CADZOW_MAX), columns, order)
+
+
+POLES.update({"ls": ls_poles, "kung": kung_poles, "tls-esprit": tls_esprit_poles,
+              "mstd-iter": mstd_iter_poles})

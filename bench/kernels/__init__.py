@@ -5,6 +5,7 @@ accepts a leading batch axis (realisations) and returns arrays with the same lea
 """
 
 from .era import era
+from .family import cadzow, kung, ls, mstd_iter, tls_esprit
 from .fast import era_mstd, hankel_gram, top_eigh
 from .hankel import hankel, split_shifted
 from .modal import assign_to_modes, continuous_poles, frequency_damping, sorted_by_frequency
@@ -17,7 +18,8 @@ from .subspace import PoleEstimate, leading_svd
 KERNEL_VERSION = 1
 
 #: Estimators by config name; each is ``f(y, columns, order) -> PoleEstimate``.
-ESTIMATORS = {"era": era, "mstd": mstd}
+ESTIMATORS = {"era": era, "mstd": mstd, "ls": ls, "kung": kung, "tls-esprit": tls_esprit,
+              "mstd-iter": mstd_iter}
 #: The same estimators as one plain full SVD per realisation (the baseline).
 LOOP_ESTIMATORS = {"era": era_loop, "mstd": mstd_loop}
 
@@ -31,22 +33,34 @@ def estimate_poles(y, columns: int, order: int, methods, algorithm: str = "fast"
     columns, order : int
     methods : sequence of str
     algorithm : {"fast", "svd", "loop"}
-        ``fast``: :func:`era_mstd` (one structured Gram shared by ERA and MSTD, exact to its
-        convergence test with a plain-SVD fallback); ``svd``: batched LAPACK SVD;
-        ``loop``: one full SVD per realisation.
+        For ERA and MSTD: ``fast``: :func:`era_mstd` (one structured Gram shared by both,
+        exact to its convergence test with a plain-SVD fallback); ``svd``: batched LAPACK SVD;
+        ``loop``: one full SVD per realisation. The other estimators always use their batched
+        LAPACK path.
 
     Returns
     -------
     dict
         Method -> :class:`PoleEstimate`.
     """
-    if algorithm == "fast":
-        return era_mstd(y, columns, order, tuple(methods))
-    table = ESTIMATORS if algorithm == "svd" else LOOP_ESTIMATORS
-    return {m: table[m](y, columns, order) for m in methods}
+    out = {}
+    shared = tuple(m for m in methods if m in ("era", "mstd"))
+    if algorithm == "fast" and shared:
+        out.update(era_mstd(y, columns, order, shared))
+    table = LOOP_ESTIMATORS if algorithm == "loop" else ESTIMATORS
+    for m in methods:
+        if m not in out:
+            # the family beyond ERA and MSTD has one (batched LAPACK) path
+            out[m] = table.get(m, ESTIMATORS[m])(y, columns, order)
+    return {m: out[m] for m in methods}
 
 __all__ = [
     "ESTIMATORS",
+    "cadzow",
+    "kung",
+    "ls",
+    "mstd_iter",
+    "tls_esprit",
     "KERNEL_VERSION",
     "LOOP_ESTIMATORS",
     "era_loop",

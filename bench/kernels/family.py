@@ -1,0 +1,149 @@
+"""The rest of the Note's family of estimators, under the same batched contract as ERA and MSTD.
+
+Every function is ``f(y, columns, order) -> PoleEstimate`` with ``y`` of shape (..., N), the
+Hankel convention of :mod:`bench.kernels.hankel` and the discrete poles of the identified model.
+
+* :func:`ls` — the least-squares characteristic polynomial (Prony / ITD family, the LS end of the
+  Note's comparison): linear prediction of order ``order`` over every sample, companion roots.
+  Its Hankel matrix has ``order`` columns by construction, so ``columns`` only has to be valid.
+* :func:`kung` — shift invariance on the *left* (observability) singular subspace of ``H``.
+* :func:`tls_esprit` — total least squares on the shift equation of the right signal subspace.
+* :func:`mstd_iter` — Cadzow's structured low-rank iterations (rank ``order`` truncation of
+  ``H``, then averaging along anti-diagonals back to a record) followed by MSTD, in the spirit of
+  Tasker and Chopra's iterative first method. Stopping rule: the record changes by less than
+  ``CADZOW_TOL`` relative (2-norm) from one iteration to the next, or ``CADZOW_MAX`` iterations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .hankel import check_columns, hankel
+from .mstd import mstd, shift_matrix
+from .subspace import PoleEstimate, leading_svd
+
+CADZOW_TOL = 1e-10
+CADZOW_MAX = 200
+
+
+def _flat(y: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
+    y = np.asarray(y, dtype=float)
+    return y.reshape(-1, y.shape[-1]), y.shape[:-1]
+
+
+def companion(coeffs: np.ndarray) -> np.ndarray:
+    """Frobenius companion matrices of monic polynomials ``z^n + c_{n-1} z^{n-1} + ... + c_0``.
+
+    Parameters
+    ----------
+    coeffs : ndarray, shape (B, n)
+        ``c_0 .. c_{n-1}``.
+
+    Returns
+    -------
+    ndarray, shape (B, n, n)
+        Eigenvalues are the polynomial's roots.
+    """
+    b, n = coeffs.shape
+    m = np.zeros((b, n, n))
+    m[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+    m[:, :, -1] = -coeffs
+    return m
+
+
+def ls(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
+    """Least-squares characteristic polynomial (Prony): ``y_{k+n} = -sum_i a_i y_{k+i}``.
+
+    Returns the roots of ``z^n + a_{n-1} z^{n-1} + ... + a_0`` fitted by least squares over
+    ``k = 0 .. N - n - 1``; ``singular_values`` are those of the ``(N - n) x n`` regressor.
+    """
+    y2, lead = _flat(y)
+    check_columns(y2.shape[-1], columns, order)
+    h = hankel(y2, order)  # (B, N - n, n + 1)
+    a_mat, rhs = h[..., :order], h[..., order]
+    q, r = np.linalg.qr(a_mat)
+    coef = np.linalg.solve(r, np.einsum("bij,bi->bj", q, rhs)[..., None])[..., 0]
+    poles = np.linalg.eigvals(companion(-coef))
+    sv = np.linalg.svd(a_mat, compute_uv=False)
+    return PoleEstimate(poles.reshape(*lead, order), sv.reshape(*lead, -1))
+
+
+def kung(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
+    """Kung's method: least-squares shift invariance of the left singular subspace of ``H``.
+
+    ``U_n`` (``r x n``) spans the observability subspace; ``A = U_n[:-1]^+ U_n[1:]``, whose
+    eigenvalues are the poles (computed with the same Sherman–Morrison form as MSTD).
+    """
+    y2, lead = _flat(y)
+    check_columns(y2.shape[-1], columns, order)
+    u, _, _, s_all = leading_svd(hankel(y2, columns), order)
+    poles = np.linalg.eigvals(shift_matrix(u))
+    return PoleEstimate(poles.reshape(*lead, order), s_all.reshape(*lead, -1))
+
+
+def tls_esprit(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
+    """TLS-ESPRIT on the right signal subspace ``S`` of ``H`` (``(c+1) x n``).
+
+    With ``[S[:-1], S[1:]] = W D V^T`` and ``V = [[V11, V12], [V21, V22]]`` (``n x n`` blocks),
+    the TLS shift operator is ``-V12 V22^{-1}``; its eigenvalues are the poles.
+    """
+    y2, lead = _flat(y)
+    check_columns(y2.shape[-1], columns, order)
+    _, _, v, s_all = leading_svd(hankel(y2, columns), order)
+    pair = np.concatenate([v[:, :-1, :], v[:, 1:, :]], axis=2)
+    vt = np.linalg.svd(pair, full_matrices=False)[2]
+    vv = np.swapaxes(vt, -1, -2)
+    v12, v22 = vv[:, :order, order:], vv[:, order:, order:]
+    psi = -v12 @ np.linalg.inv(v22)
+    poles = np.linalg.eigvals(psi)
+    return PoleEstimate(poles.reshape(*lead, order), s_all.reshape(*lead, -1))
+
+
+def antidiagonal_mean(h: np.ndarray, samples: int) -> np.ndarray:
+    """Average a stack of ``r x m`` matrices along anti-diagonals into records of ``r + m - 1``."""
+    b, r, m = h.shape
+    out = np.zeros((b, samples))
+    for j in range(m):
+        out[:, j:j + r] += h[:, :, j]
+    counts = np.zeros(samples)
+    for j in range(m):
+        counts[j:j + r] += 1.0
+    return out / counts
+
+
+def cadzow(y: np.ndarray, columns: int, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Cadzow denoising of each record: the rank-``order`` structured Hankel approximation.
+
+    Returns
+    -------
+    records : ndarray, shape (B, N)
+    iterations : ndarray of int, shape (B,)
+        Iterations each record took (``CADZOW_MAX`` where the stopping rule was not met).
+    """
+    y2 = np.array(y, dtype=float).reshape(-1, np.shape(y)[-1])
+    n_samp = y2.shape[-1]
+    its = np.full(len(y2), CADZOW_MAX)
+    active = np.arange(len(y2))
+    cur = y2.copy()
+    for it in range(1, CADZOW_MAX + 1):
+        u, s, v, _ = leading_svd(hankel(cur[active], columns), order)
+        low = (u * s[:, None, :]) @ np.swapaxes(v, -1, -2)
+        new = antidiagonal_mean(low, n_samp)
+        change = np.linalg.norm(new - cur[active], axis=1) / np.linalg.norm(cur[active], axis=1)
+        cur[active] = new
+        done = change < CADZOW_TOL
+        its[active[done]] = it
+        active = active[~done]
+        if not active.size:
+            break
+    return cur, its
+
+
+def mstd_iter(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
+    """MSTD on the Cadzow-denoised record (see :func:`cadzow` for the stopping rule)."""
+    y2, lead = _flat(y)
+    check_columns(y2.shape[-1], columns, order)
+    den, _ = cadzow(y2, columns, order)
+    est = mstd(den, columns, order)
+    return PoleEstimate(est.poles.reshape(*lead, order),
+                        est.singular_values.reshape(*lead, -1))

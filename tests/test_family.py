@@ -1,0 +1,76 @@
+"""The estimators beyond ERA and MSTD: exact recovery, the plain reference, batching."""
+
+import numpy as np
+import pytest
+from conftest import note_signal
+from plain_reference import POLES, estimate_one
+
+from bench.kernels import ESTIMATORS, cadzow
+from bench.kernels.family import antidiagonal_mean, companion
+from bench.sweep import paired_modes
+
+FAMILY = ["ls", "kung", "tls-esprit", "mstd-iter"]
+
+
+@pytest.mark.parametrize("unit", ["rad/s", "Hz"])
+@pytest.mark.parametrize("method", FAMILY)
+@pytest.mark.parametrize("columns", [60, 100, 140])
+def test_noise_free_exact_recovery(unit, method, columns):
+    sig = note_signal(unit)
+    f, d = paired_modes(ESTIMATORS[method](sig.clean()[None], columns, 4).poles, sig.dt,
+                        sig.true_poles)
+    np.testing.assert_allclose(f[0], sig.frequency_hz, rtol=1e-9)
+    np.testing.assert_allclose(d[0], sig.damping, rtol=1e-9)
+
+
+@pytest.mark.parametrize("method", FAMILY)
+def test_agrees_with_plain_reference_on_noisy_data(method, rng):
+    sig = note_signal()
+    y = sig.clean() + sig.noise_sigma(10.0) * rng.standard_normal((4, sig.samples))
+    for c in (70, 120):
+        f, d = paired_modes(ESTIMATORS[method](y, c, 4).poles, sig.dt, sig.true_poles)
+        for k in range(len(y)):
+            fr, dr = estimate_one(y[k], c, 4, method, sig.dt, sig.true_poles)
+            tol = 1e-7 if method == "mstd-iter" else 1e-9  # iterates stop at 1e-10 change
+            np.testing.assert_allclose(f[k], fr, rtol=tol)
+            np.testing.assert_allclose(d[k], dr, rtol=tol, atol=1e-10)
+
+
+@pytest.mark.parametrize("method", FAMILY)
+def test_batched_equals_single(method, rng):
+    y = note_signal().clean() + 0.2 * rng.standard_normal((2, 2, 200))
+    b = ESTIMATORS[method](y, 90, 4).poles
+    assert b.shape == (2, 2, 4)
+    for idx in np.ndindex(2, 2):
+        np.testing.assert_allclose(np.sort_complex(b[idx]),
+                                   np.sort_complex(ESTIMATORS[method](y[idx], 90, 4).poles),
+                                   rtol=1e-12, atol=1e-14)
+
+
+def test_companion_roots():
+    # (z - 1)(z - 2)(z + 0.5) = z^3 - 2.5 z^2 + 0.5 z + 1
+    roots = np.linalg.eigvals(companion(np.array([[1.0, 0.5, -2.5]])))[0]
+    np.testing.assert_allclose(np.sort(roots.real), [-0.5, 1.0, 2.0], rtol=1e-12)
+
+
+def test_antidiagonal_mean_inverts_a_hankel_matrix(rng):
+    y = rng.standard_normal((3, 40))
+    from bench.kernels import hankel
+
+    np.testing.assert_allclose(antidiagonal_mean(np.array(hankel(y, 15)), 40), y, rtol=1e-14)
+
+
+def test_cadzow_is_a_fixed_point_on_rank_n_data_and_reduces_noise(rng):
+    sig = note_signal()
+    clean = sig.clean()
+    den, its = cadzow(clean[None], 100, 4)
+    np.testing.assert_allclose(den[0], clean, atol=1e-12)
+    assert its[0] <= 2
+    noisy = clean + sig.noise_sigma(10.0) * rng.standard_normal((5, 200))
+    den, its = cadzow(noisy, 100, 4)
+    assert (its < 200).all()
+    assert (np.linalg.norm(den - clean, axis=1) < np.linalg.norm(noisy - clean, axis=1)).all()
+
+
+def test_plain_poles_table_covers_every_method():
+    assert set(POLES) == set(ESTIMATORS)
