@@ -84,7 +84,12 @@ class Config:
     def to_dict(self) -> dict[str, Any]:
         """The resolved config as plain data (TOML/JSON-able)."""
         d = dataclasses.asdict(self)
-        d["signal"]["modes"] = [dict(m) for m in d["signal"]["modes"]]
+        # MIMO fields appear only in MIMO studies, so a SISO study's hash never changes
+        d["signal"]["modes"] = [{k: (list(v) if isinstance(v, tuple) else v)
+                                 for k, v in m.items() if v is not None}
+                                for m in d["signal"]["modes"]]
+        if not self.signal.is_mimo:
+            del d["signal"]["outputs"], d["signal"]["inputs"]
         for sec in ("sweep", "estimate"):
             d[sec] = {k: list(v) if isinstance(v, tuple) else v for k, v in d[sec].items()}
         return d
@@ -153,7 +158,17 @@ def _no_duplicates(values: tuple, field: str, source: str | None) -> None:
         seen.add(v)
 
 
-def _modes(raw: Any, unit: str, dt: float, source: str | None) -> tuple[Mode, ...]:
+def _vector(v: Any, length: int, field: str, source: str | None) -> tuple[float, ...]:
+    if not isinstance(v, list) or len(v) != length:
+        raise ConfigError(field, v, f"must be a list of {length} numbers", source)
+    out = tuple(_float(x, f"{field}[{i}]", source) for i, x in enumerate(v))
+    if not any(out):
+        raise ConfigError(field, v, "must not be all zero", source)
+    return out
+
+
+def _modes(raw: Any, unit: str, dt: float, source: str | None,
+           outputs: int = 1, inputs: int = 1) -> tuple[Mode, ...]:
     if not isinstance(raw, list) or not raw:
         raise ConfigError("signal.modes", raw, "must be a non-empty list of tables", source)
     nyquist = math.pi / dt if unit == "rad/s" else 0.5 / dt
@@ -162,7 +177,9 @@ def _modes(raw: Any, unit: str, dt: float, source: str | None) -> tuple[Mode, ..
         p = f"signal.modes[{i}]."
         if not isinstance(m, dict):
             raise ConfigError(p[:-1], m, "must be a table {amplitude, frequency, damping}", source)
-        _unknown(m, ("amplitude", "frequency", "damping"), p, source)
+        mimo = outputs * inputs > 1
+        keys = ("amplitude", "frequency", "damping") + (("shape", "participation") if mimo else ())
+        _unknown(m, keys, p, source)
         a = _float(_required(m, "amplitude", p, source), p + "amplitude", source)
         f = _float(_required(m, "frequency", p, source), p + "frequency", source)
         z = _float(_required(m, "damping", p, source), p + "damping", source)
@@ -175,7 +192,12 @@ def _modes(raw: Any, unit: str, dt: float, source: str | None) -> tuple[Mode, ..
             )
         if not 0 <= z < 1:
             raise ConfigError(p + "damping", z, "must satisfy 0 <= damping < 1", source)
-        modes.append(Mode(a, f, z))
+        shape = part = None
+        if mimo:
+            shape = _vector(_required(m, "shape", p, source), outputs, p + "shape", source)
+            part = _vector(_required(m, "participation", p, source), inputs,
+                           p + "participation", source)
+        modes.append(Mode(a, f, z, shape, part))
     return tuple(modes)
 
 
@@ -212,7 +234,10 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
         raise ConfigError("name", name, "must be letters, digits, '.', '_' or '-'", source)
 
     sig = _table(doc, "signal", source)
-    _unknown(sig, ("samples", "dt", "frequency_unit", "modes"), "signal.", source)
+    _unknown(sig, ("samples", "dt", "frequency_unit", "modes", "outputs", "inputs"), "signal.",
+             source)
+    outputs = _int(sig.get("outputs", 1), "signal.outputs", source, 1)
+    inputs = _int(sig.get("inputs", 1), "signal.inputs", source, 1)
     samples = _int(_required(sig, "samples", "signal.", source), "signal.samples", source, 4)
     dt = _float(_required(sig, "dt", "signal.", source), "signal.dt", source)
     if dt <= 0:
@@ -220,8 +245,8 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
     unit = sig.get("frequency_unit", "rad/s")
     if unit not in FREQUENCY_UNITS:
         raise ConfigError("signal.frequency_unit", unit, 'must be "rad/s" or "Hz"', source)
-    modes = _modes(_required(sig, "modes", "signal.", source), unit, dt, source)
-    signal = SignalModel(modes, dt, samples, unit)
+    modes = _modes(_required(sig, "modes", "signal.", source), unit, dt, source, outputs, inputs)
+    signal = SignalModel(modes, dt, samples, unit, outputs, inputs)
 
     sw = _table(doc, "sweep", source)
     _unknown(sw, ("columns", "snr_db", "realisations", "seed"), "sweep.", source)
@@ -264,9 +289,21 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
                           f"must be one of {', '.join(ALGORITHMS)}", source)
     if order % 2:
         raise ConfigError("estimate.order", order, "must be even (complex-conjugate pairs)", source)
+    if signal.is_mimo:
+        for i, m in enumerate(methods):
+            if m not in ("era", "mstd"):
+                raise ConfigError(f"estimate.methods[{i}]", m,
+                                  "MIMO studies support era and mstd only", source)
     for c in columns:
         rows = samples - c
-        if min(rows, c) < order:
+        if signal.is_mimo:
+            if rows < 1 or rows * outputs < order or c * inputs < order:
+                raise ConfigError(
+                    "sweep.columns", c,
+                    f"leaves H1 {rows * outputs} x {c * inputs} for samples={samples}, "
+                    f"{outputs} outputs, {inputs} inputs; both sides must be >= order={order}",
+                    source)
+        elif min(rows, c) < order:
             raise ConfigError(
                 "sweep.columns", c,
                 f"leaves H1 {rows} x {c} for samples={samples}; both sides must be >= "
@@ -276,6 +313,7 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
 
     # every per-realisation estimate is kept in memory (damping and frequency, 8 bytes each)
     need = 16 * reals * len(columns) * len(snr) * len(methods) * len(modes)
+    need = max(need, 8 * reals * samples * outputs * inputs)
     if need > MAX_RESULT_BYTES:
         raise ConfigError(
             "sweep.realisations", reals,

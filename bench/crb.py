@@ -48,15 +48,49 @@ class Bound:
     frequency_hz: np.ndarray
 
 
-def crb(model: SignalModel, noise_sigma: float) -> Bound:
+def _mimo_fisher(model: SignalModel, noise_sigma: np.ndarray) -> tuple[np.ndarray, list]:
+    """Fisher matrix of a MIMO record with every channel's amplitude and phase unknown.
+
+    Parameters per mode: decay and damped frequency (shared by all channels), then amplitude
+    and phase of each channel where the mode appears; each channel weighted by its noise.
+    Returns the matrix and, per mode, the indices of its (decay, damped frequency) entries.
+    """
+    t = np.arange(model.samples) * model.dt
+    w_noise = 1.0 / np.asarray(noise_sigma, dtype=float).ravel()  # per channel
+    cols, index = [], []
+    n_ch = model.outputs * model.inputs
+    for mode, w in zip(model.modes, model.omega, strict=True):
+        sigma, wd = mode.damping * w, w * np.sqrt(1.0 - mode.damping**2)
+        e = np.exp(-sigma * t)
+        sn, cs = np.sin(wd * t), np.cos(wd * t)
+        gains = mode.amplitude * model.channel_gains(mode).ravel()
+        # rows: channel-major blocks of N samples, each scaled by 1 / noise sigma
+        d_sigma = np.concatenate([-t * g * e * sn * wn for g, wn in zip(gains, w_noise, strict=True)])
+        d_wd = np.concatenate([t * g * e * cs * wn for g, wn in zip(gains, w_noise, strict=True)])
+        index.append((len(cols), len(cols) + 1))
+        cols += [d_sigma, d_wd]
+        for c in range(n_ch):
+            if gains[c] == 0:
+                continue
+            for wave in (e * sn, gains[c] * e * cs):
+                col = np.zeros(n_ch * model.samples)
+                col[c * model.samples:(c + 1) * model.samples] = wave * w_noise[c]
+                cols.append(col)
+    j = np.column_stack(cols)
+    return j.T @ j, index
+
+
+def crb(model: SignalModel, noise_sigma) -> Bound:
     """sqrt(CRB) of each mode's damping ratio and natural frequency (Hz).
 
     Parameters
     ----------
     model : SignalModel
         The noise-free signal (its modes' true values).
-    noise_sigma : float
-        Standard deviation of the white Gaussian noise, in the units of ``y``.
+    noise_sigma : float or ndarray
+        Standard deviation of the white Gaussian noise, in the units of ``y``; for a MIMO model
+        one per channel, shape (outputs, inputs), with every channel's amplitude and phase of
+        each mode unknown (decay and damped frequency shared).
 
     Returns
     -------
@@ -64,12 +98,17 @@ def crb(model: SignalModel, noise_sigma: float) -> Bound:
         ``damping`` (dimensionless) and ``frequency_hz`` (Hz): the smallest standard deviation
         any unbiased estimator can reach, with every mode's four parameters unknown.
     """
-    cov = np.linalg.inv(fisher(model, noise_sigma))
+    if model.is_mimo:
+        f_mat, index = _mimo_fisher(model, noise_sigma)
+    else:
+        f_mat = fisher(model, float(noise_sigma))
+        index = [(4 * i + 2, 4 * i + 3) for i in range(len(model.modes))]
+    cov = np.linalg.inv(f_mat)
     n = len(model.modes)
     zeta, freq = np.empty(n), np.empty(n)
     for i, (mode, w) in enumerate(zip(model.modes, model.omega, strict=True)):
         sigma, wd = mode.damping * w, w * np.sqrt(1.0 - mode.damping**2)
-        block = cov[4 * i + 2: 4 * i + 4, 4 * i + 2: 4 * i + 4]
+        block = cov[np.ix_(index[i], index[i])]
         g_zeta = np.array([wd**2 / w**3, -sigma * wd / w**3])
         g_freq = np.array([sigma / w, wd / w]) / (2.0 * np.pi)
         zeta[i] = np.sqrt(g_zeta @ block @ g_zeta)

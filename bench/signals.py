@@ -23,11 +23,17 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Mode:
-    """One damped mode: amplitude (units of y), frequency (in the model's unit), damping ratio."""
+    """One damped mode: amplitude (units of y), frequency (in the model's unit), damping ratio.
+
+    For a MIMO model, ``shape`` (one entry per output) and ``participation`` (one per input)
+    scale the mode in channel (o, i) by ``shape[o] * participation[i]``.
+    """
 
     amplitude: float
     frequency: float
     damping: float
+    shape: tuple[float, ...] | None = None
+    participation: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -49,6 +55,24 @@ class SignalModel:
     dt: float
     samples: int
     frequency_unit: str = "rad/s"
+    outputs: int = 1
+    inputs: int = 1
+
+    @property
+    def is_mimo(self) -> bool:
+        """True for more than one output or input: records are (N, outputs, inputs)."""
+        return self.outputs * self.inputs > 1
+
+    @property
+    def channel_shape(self) -> tuple[int, ...]:
+        """Trailing shape of one sample: () for SISO, (outputs, inputs) for MIMO."""
+        return (self.outputs, self.inputs) if self.is_mimo else ()
+
+    def channel_gains(self, mode: Mode) -> np.ndarray:
+        """``shape[o] * participation[i]`` (all ones for SISO), shape ``channel_shape``."""
+        if not self.is_mimo:
+            return np.ones(())
+        return np.outer(mode.shape, mode.participation)
 
     @property
     def omega(self) -> np.ndarray:
@@ -73,32 +97,42 @@ class SignalModel:
         return -z * w + 1j * w * np.sqrt(1.0 - z**2)
 
     def clean(self) -> np.ndarray:
-        """Noise-free response, shape (samples,)."""
+        """Noise-free response, shape (samples,) for SISO, (samples, outputs, inputs) for MIMO."""
         t = np.arange(self.samples) * self.dt
-        y = np.zeros(self.samples)
+        y = np.zeros((self.samples, *self.channel_shape))
         for mode, w in zip(self.modes, self.omega, strict=True):
             z = mode.damping
-            y += mode.amplitude * np.exp(-z * w * t) * np.sin(np.sqrt(1.0 - z * z) * w * t)
+            wave = mode.amplitude * np.exp(-z * w * t) * np.sin(np.sqrt(1.0 - z * z) * w * t)
+            y += wave.reshape((-1,) + (1,) * len(self.channel_shape)) * self.channel_gains(mode)
         return y
 
     def noise_sigma(self, snr_db: float | np.ndarray) -> np.ndarray:
-        """Noise standard deviation for the Note's SNR definition (units of y)."""
-        y = self.clean()
-        return np.sqrt(np.mean(y**2) / 10.0 ** (np.asarray(snr_db, dtype=float) / 10.0))
+        """Noise standard deviation for the Note's SNR definition (units of y), per channel.
+
+        Shape: that of ``snr_db`` for SISO; ``snr_db``'s shape + (outputs, inputs) for MIMO,
+        the SNR holding in every channel.
+        """
+        power = np.mean(self.clean() ** 2, axis=0)  # () or (outputs, inputs)
+        snr = np.asarray(snr_db, dtype=float)
+        return np.sqrt(power / 10.0 ** (snr.reshape(snr.shape + (1,) * power.ndim) / 10.0))
 
 
-def standard_noise(seed: int, realisations: Sequence[int] | np.ndarray, samples: int) -> np.ndarray:
+def standard_noise(seed: int, realisations: Sequence[int] | np.ndarray, samples: int,
+                   channels: tuple[int, ...] = ()) -> np.ndarray:
     """Unit-variance white Gaussian noise of the given realisations.
 
-    Row ``j`` is ``default_rng([seed, realisations[j]]).standard_normal(samples)``: a function
-    of ``(seed, k)`` only, so results never depend on chunking, worker count or order.
+    Row ``j`` is ``default_rng([seed, realisations[j]]).standard_normal(samples * prod(channels))``
+    reshaped to ``(samples, *channels)``: a function of ``(seed, k)`` only, so results never
+    depend on chunking, worker count or order.
 
     Returns
     -------
-    ndarray, shape (len(realisations), samples)
+    ndarray, shape (len(realisations), samples, *channels)
     """
     ks = np.asarray(realisations, dtype=np.int64)
-    out = np.empty((ks.size, samples))
+    out = np.empty((ks.size, samples, *channels))
+    size = samples * int(np.prod(channels, dtype=int))
     for j, k in enumerate(ks):
-        out[j] = np.random.default_rng([seed, int(k)]).standard_normal(samples)
+        draw = np.random.default_rng([seed, int(k)]).standard_normal(size)
+        out[j] = draw.reshape(samples, *channels)
     return out

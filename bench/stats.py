@@ -96,7 +96,7 @@ def bounds(config: Config) -> dict[str, np.ndarray]:
     sigmas = sig.noise_sigma(np.array(config.sweep.snr_db))
     out = {q: np.empty((len(sigmas), len(sig.modes))) for q in QUANTITIES}
     for i, s in enumerate(sigmas):
-        b = crb(sig, float(s))
+        b = crb(sig, s)
         out["damping"][i], out["frequency_hz"][i] = b.damping, b.frequency_hz
     return out
 

@@ -92,11 +92,14 @@ def run_unit(config: Config, unit: WorkUnit) -> UnitResult:
     """Compute one work unit (one BLAS thread: parallelism is across units)."""
     sig = config.signal
     with threadpool_limits(limits=1, user_api="blas"):
-        noise = signals.standard_noise(config.sweep.seed, range(unit.start, unit.stop), sig.samples)
-        sigma = sig.noise_sigma(np.array(config.sweep.snr_db))
-        y = sig.clean()[None, None, :] + sigma[:, None, None] * noise[None, :, :]
+        ch = sig.channel_shape
+        noise = signals.standard_noise(config.sweep.seed, range(unit.start, unit.stop),
+                                       sig.samples, ch)
+        sigma = sig.noise_sigma(np.array(config.sweep.snr_db))  # (snr, *ch)
+        sigma = sigma.reshape(len(sigma), 1, 1, *ch)
+        y = sig.clean()[None, None] + sigma * noise[None]
         n_snr, n_r = y.shape[:2]
-        y = y.reshape(n_snr * n_r, sig.samples)
+        y = y.reshape(n_snr * n_r, sig.samples, *ch)
         shape = (len(config.estimate.methods), n_snr, n_r, len(sig.modes))
         damping = np.empty(shape)
         freq = np.empty(shape)

@@ -129,3 +129,38 @@ def test_overrides_are_validated(tmp_path):
     assert load_config(path, {"sweep.realisations": 3}).sweep.realisations == 3
     with pytest.raises(ConfigError, match=r"sweep\.realisations = 0"):
         load_config(path, {"sweep.realisations": 0})
+
+
+def _mimo_doc():
+    doc = study_doc()
+    doc["signal"].update(outputs=2, inputs=2)
+    for m in doc["signal"]["modes"]:
+        m.update(shape=[1.0, 0.5], participation=[1.0, -0.5])
+    return doc
+
+
+def test_mimo_config_parses_and_keeps_siso_hashes_stable():
+    cfg = parse_config(_mimo_doc())
+    assert cfg.signal.is_mimo and cfg.signal.modes[0].shape == (1.0, 0.5)
+    assert "outputs" not in parse_config(study_doc()).to_dict()["signal"]
+    assert "shape" not in parse_config(study_doc()).to_dict()["signal"]["modes"][0]
+
+
+@pytest.mark.parametrize(("path", "value", "field", "rule"), [
+    ("signal.modes.0.shape", [1.0], "signal.modes[0].shape", "list of 2 numbers"),
+    ("signal.modes.1.participation", [0.0, 0.0], "signal.modes[1].participation", "all zero"),
+    ("estimate.methods", ["era", "kung"], "estimate.methods[1]", "MIMO studies support"),
+])
+def test_bad_mimo_values(path, value, field, rule):
+    doc = _mimo_doc()
+    _set(doc, path, value)
+    with pytest.raises(ConfigError) as info:
+        parse_config(doc)
+    assert info.value.field == field and rule in str(info.value)
+
+
+def test_shape_is_unknown_for_siso():
+    doc = study_doc()
+    doc["signal"]["modes"][0]["shape"] = [1.0]
+    with pytest.raises(ConfigError, match="unknown key"):
+        parse_config(doc)

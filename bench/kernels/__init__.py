@@ -4,10 +4,13 @@ Nothing here reads configs or files, draws random numbers, logs or plots. Every 
 accepts a leading batch axis (realisations) and returns arrays with the same leading axis.
 """
 
+import numpy as np
+
 from .era import era
 from .family import cadzow, kung, ls, mstd_iter, tls_esprit
 from .fast import era_mstd, hankel_gram, top_eigh
 from .hankel import hankel, split_shifted
+from .mimo import MIMO_ESTIMATORS, block_hankel, era_mimo, mstd_mimo
 from .modal import assign_to_modes, continuous_poles, frequency_damping, sorted_by_frequency
 from .mstd import mstd, shift_matrix
 from .plain import era_loop, mstd_loop
@@ -29,7 +32,8 @@ def estimate_poles(y, columns: int, order: int, methods, algorithm: str = "fast"
 
     Parameters
     ----------
-    y : ndarray, shape (R, N)
+    y : ndarray, shape (R, N), or (R, N, outputs, inputs) for MIMO (ERA and MSTD only, by
+        batched LAPACK SVD of the block Hankel matrix whatever ``algorithm``)
     columns, order : int
     methods : sequence of str
     algorithm : {"fast", "svd", "loop"}
@@ -43,6 +47,8 @@ def estimate_poles(y, columns: int, order: int, methods, algorithm: str = "fast"
     dict
         Method -> :class:`PoleEstimate`.
     """
+    if np.ndim(y) == 4:  # (R, N, outputs, inputs): block-Hankel ERA / MSTD, one path
+        return {m: MIMO_ESTIMATORS[m](y, columns, order) for m in methods}
     out = {}
     shared = tuple(m for m in methods if m in ("era", "mstd"))
     if algorithm == "fast" and shared:
@@ -56,6 +62,10 @@ def estimate_poles(y, columns: int, order: int, methods, algorithm: str = "fast"
 
 __all__ = [
     "ESTIMATORS",
+    "MIMO_ESTIMATORS",
+    "block_hankel",
+    "era_mimo",
+    "mstd_mimo",
     "cadzow",
     "kung",
     "ls",

@@ -1,0 +1,76 @@
+"""Block-Hankel ERA and MSTD for impulse responses with p outputs and q inputs (spec §5).
+
+Convention: ``Y`` has shape (..., N, p, q), ``Y[..., k, :, :]`` the p x q impulse-response
+matrix at sample k (sample 0 first). For a column count c (block columns of ERA's ``H1``) and
+``r = N - c`` block rows, the block Hankel matrix ``H`` is ``(r p) x ((c + 1) q)`` with block
+``(i, j) = Y_{i + j}``. ERA shifts by one block column (``H1`` / ``H2`` drop the last / first q
+columns); MSTD drops the last / first q rows of ``S2``. With p = q = 1 both reduce exactly to
+:func:`bench.kernels.era` and :func:`bench.kernels.mstd`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from .subspace import PoleEstimate, leading_svd
+
+
+def check_block_columns(samples: int, outputs: int, inputs: int, columns: int, order: int) -> None:
+    """Raise ``ValueError`` unless ``H1`` has at least ``order`` rows and columns."""
+    rows = samples - columns
+    if rows < 1 or columns < 1 or rows * outputs < order or columns * inputs < order:
+        raise ValueError(
+            f"columns={columns} with samples={samples} gives H1 of {rows * outputs} x "
+            f"{columns * inputs} ({outputs} outputs, {inputs} inputs); both sides must be at "
+            f"least order={order}")
+
+
+def block_hankel(y: np.ndarray, columns: int) -> np.ndarray:
+    """``H`` of shape (..., r p, (c + 1) q) with block (i, j) = ``y[..., i + j, :, :]``."""
+    y = np.asarray(y, dtype=float)
+    n, p, q = y.shape[-3:]
+    win = sliding_window_view(y, columns + 1, axis=-3)  # (..., r, p, q, c + 1)
+    win = np.moveaxis(win, -1, -3)  # (..., r, c + 1, p, q)
+    r = n - columns
+    blocks = np.swapaxes(win, -3, -2)  # (..., r, p, c + 1, q)
+    return blocks.reshape(*y.shape[:-3], r * p, (columns + 1) * q)
+
+
+def block_shift_matrix(s2: np.ndarray, inputs: int) -> np.ndarray:
+    """MSTD's ``B = (G1^+ G2)^T`` for an orthonormal ``S2`` whose block rows have ``inputs`` rows.
+
+    ``G1^T G1 = I - g^T g`` with ``g`` the last ``inputs`` rows, inverted by Woodbury:
+    ``B = G2^T G1 (I + g^T (I_q - g g^T)^{-1} g)``; for q = 1 this is the Note's Eq. (18).
+    """
+    q = inputs
+    g1, g2, g = s2[..., :-q, :], s2[..., q:, :], s2[..., -q:, :]
+    n = s2.shape[-1]
+    inner = np.linalg.inv(np.eye(q) - g @ np.swapaxes(g, -1, -2))
+    bracket = np.eye(n) + np.swapaxes(g, -1, -2) @ inner @ g
+    return np.swapaxes(g2, -1, -2) @ g1 @ bracket
+
+
+def era_mimo(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
+    """ERA on the block Hankel matrix of ``y`` (shape (..., N, p, q))."""
+    y = np.asarray(y, dtype=float)
+    n, p, q = y.shape[-3:]
+    check_block_columns(n, p, q, columns, order)
+    h = block_hankel(y, columns)
+    h1, h2 = h[..., :, :-q], h[..., :, q:]
+    u, s, v, s_all = leading_svd(h1, order)
+    w = 1.0 / np.sqrt(s)
+    a = w[..., :, None] * (np.swapaxes(u, -1, -2) @ h2 @ v) * w[..., None, :]
+    return PoleEstimate(np.linalg.eigvals(a), s_all)
+
+
+def mstd_mimo(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
+    """MSTD on the block Hankel matrix of ``y`` (shape (..., N, p, q))."""
+    y = np.asarray(y, dtype=float)
+    n, p, q = y.shape[-3:]
+    check_block_columns(n, p, q, columns, order)
+    _, _, v, s_all = leading_svd(block_hankel(y, columns), order)
+    return PoleEstimate(np.linalg.eigvals(block_shift_matrix(v, q)), s_all)
+
+
+MIMO_ESTIMATORS = {"era": era_mimo, "mstd": mstd_mimo}

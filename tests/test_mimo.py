@@ -1,0 +1,107 @@
+"""Block-Hankel ERA and MSTD: convention, exact recovery, the SISO case, a plain reference."""
+
+import numpy as np
+import pytest
+from conftest import note_signal
+
+from bench.config import load_config
+from bench.crb import _mimo_fisher, crb
+from bench.kernels import block_hankel, era, era_mimo, mstd, mstd_mimo
+from bench.sweep import paired_modes, run_sweep
+
+
+def mimo_signal():
+    from pathlib import Path
+
+    return load_config(Path(__file__).resolve().parents[1] / "configs" / "mimo.toml").signal
+
+
+def test_block_hankel_convention(rng):
+    y = rng.standard_normal((40, 2, 3))
+    h = block_hankel(y, 7)
+    assert h.shape == (33 * 2, 8 * 3)
+    for i in range(33):
+        for j in range(8):
+            np.testing.assert_array_equal(h[2 * i:2 * i + 2, 3 * j:3 * j + 3], y[i + j])
+
+
+@pytest.mark.parametrize("columns", [40, 100, 160])
+@pytest.mark.parametrize("kernel", [era_mimo, mstd_mimo])
+def test_noise_free_exact_recovery(kernel, columns):
+    sig = mimo_signal()
+    y = sig.clean()
+    assert y.shape == (200, 2, 2)
+    f, d = paired_modes(kernel(y[None], columns, 4).poles, sig.dt, sig.true_poles)
+    np.testing.assert_allclose(f[0], sig.frequency_hz, rtol=1e-9)
+    np.testing.assert_allclose(d[0], sig.damping, rtol=1e-9)
+
+
+@pytest.mark.parametrize(("mimo", "siso"), [(era_mimo, era), (mstd_mimo, mstd)])
+def test_siso_case_equals_siso_kernels(mimo, siso, rng):
+    y = note_signal().clean() + 0.3 * rng.standard_normal((5, 200))
+    for c in (60, 100, 140):
+        a, b = mimo(y[..., None, None], c, 4), siso(y, c, 4)
+        np.testing.assert_allclose(np.sort_complex(a.poles), np.sort_complex(b.poles),
+                                   rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(a.singular_values, b.singular_values, rtol=1e-12)
+
+
+def plain_mimo_poles(y, columns, order, method):
+    n, p, q = y.shape
+    r = n - columns
+    h = np.zeros((r * p, (columns + 1) * q))
+    for i in range(r):
+        for j in range(columns + 1):
+            h[i * p:(i + 1) * p, j * q:(j + 1) * q] = y[i + j]
+    if method == "era":
+        h1, h2 = h[:, :-q], h[:, q:]
+        u, s, vt = np.linalg.svd(h1)
+        w = np.diag(s[:order] ** -0.5)
+        return np.linalg.eigvals(w @ u[:, :order].T @ h2 @ vt[:order].T @ w)
+    s2 = np.linalg.svd(h)[2][:order].T
+    return np.linalg.eigvals(np.linalg.lstsq(s2[:-q], s2[q:], rcond=None)[0])
+
+
+@pytest.mark.parametrize("method", ["era", "mstd"])
+def test_against_a_plain_block_hankel_reference(method, rng):
+    sig = mimo_signal()
+    noise = rng.standard_normal((3, 200, 2, 2))
+    y = sig.clean() + sig.noise_sigma(10.0) * noise
+    kernel = era_mimo if method == "era" else mstd_mimo
+    for c in (50, 120):
+        got = kernel(y, c, 4).poles
+        for k in range(3):
+            np.testing.assert_allclose(np.sort_complex(got[k]),
+                                       np.sort_complex(plain_mimo_poles(y[k], c, 4, method)),
+                                       rtol=1e-9, atol=1e-12)
+
+
+def test_mimo_bound_reduces_to_siso_and_scales():
+    sig = note_signal()
+    f_mimo, index = _mimo_fisher(sig, np.array([[0.3]]))
+    cov = np.linalg.inv(f_mimo)
+    b = crb(sig, 0.3)
+    for i, mode in enumerate(sig.modes):
+        w = sig.omega[i]
+        s, wd = mode.damping * w, w * np.sqrt(1 - mode.damping**2)
+        g = np.array([wd**2 / w**3, -s * wd / w**3])
+        blk = cov[np.ix_(index[i], index[i])]
+        assert np.sqrt(g @ blk @ g) == pytest.approx(b.damping[i], rel=1e-10)
+    m = mimo_signal()
+    a, b2 = crb(m, m.noise_sigma(10.0)), crb(m, 2 * m.noise_sigma(10.0))
+    np.testing.assert_allclose(b2.damping, 2 * a.damping, rtol=1e-10)
+
+
+def test_mimo_study_runs_and_noise_is_per_channel(tmp_path):
+    import dataclasses
+
+    cfg = load_config(__import__("pathlib").Path(__file__).resolve().parents[1]
+                      / "configs" / "mimo.toml")
+    cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, columns=(60, 140),
+                                                              realisations=4))
+    res = run_sweep(cfg, jobs=1)
+    assert res.damping.shape == (2, 2, 2, 4, 2) and not np.isnan(res.damping).any()
+    sig = cfg.signal
+    sigma = sig.noise_sigma(10.0)
+    power = np.mean(sig.clean() ** 2, axis=0)
+    np.testing.assert_allclose(10 * np.log10(power / sigma**2), 10.0, atol=1e-12)
