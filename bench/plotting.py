@@ -42,6 +42,9 @@ def plot_fig1(differences: pd.DataFrame, stem: Path, title: str | None = None) -
     -------
     list of Path
     """
+    pairs_all = list(dict.fromkeys(zip(differences.method, differences.reference, strict=True)))
+    if len(pairs_all) > 1:
+        return _plot_many(differences, stem, title)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
     panels = [("diff_mean_damping", "mean damping ratio"), ("diff_rms_damping", "RMS damping error")]
     snrs = list(dict.fromkeys(differences.snr_db))
@@ -79,6 +82,37 @@ def plot_fig1(differences: pd.DataFrame, stem: Path, title: str | None = None) -
     if failures_marked:
         fig.text(0.01, 0.01, "x: points where some realisations failed (see summary.csv)",
                  fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, Path(stem))
+
+
+def _plot_many(differences: pd.DataFrame, stem: Path, title: str | None) -> list[Path]:
+    """Several methods against one reference: a row per SNR, colour per method, style per mode."""
+    snrs = list(dict.fromkeys(differences.snr_db))
+    modes = sorted(differences["mode"].unique())
+    fig, axes = plt.subplots(len(snrs), 2, figsize=(11, 3.4 * len(snrs)), squeeze=False,
+                             sharex=True, constrained_layout=True)
+    ref = str(differences.reference.iloc[0]).upper()
+    for r, snr in enumerate(snrs):
+        for c, (col, label) in enumerate((("diff_mean_damping", "mean damping"),
+                                          ("diff_rms_damping", "RMS damping error"))):
+            ax = axes[r][c]
+            for k, (method, grp) in enumerate(differences.groupby("method", sort=False)):
+                for j, mode in enumerate(modes):
+                    sel = grp[(grp.snr_db == snr) & (grp["mode"] == mode)].sort_values("columns")
+                    ax.plot(sel["columns"], sel[col], color=_COLOURS[k % len(_COLOURS)],
+                            linestyle=_LINESTYLES[j % len(_LINESTYLES)],
+                            label=f"{method.upper()}, mode {mode}")
+            ax.axhline(0.0, color="black", linewidth=0.8)
+            # symmetric log: methods that differ by 1e-4 and by 1 share one axis
+            ax.set_yscale("symlog", linthresh=1e-4)
+            ax.set_title(f"{snr:g} dB", fontsize=9)
+            ax.set_ylabel(f"method − {ref} of {label}\n(symmetric log, linear below 1e-4)")
+            ax.grid(alpha=0.3)
+            if r == len(snrs) - 1:
+                ax.set_xlabel("Hankel column count c (columns of $H_1$)")
+    axes[0][0].legend(fontsize=7, ncol=2)
     if title:
         fig.suptitle(title)
     return _save(fig, Path(stem))
