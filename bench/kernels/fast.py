@@ -35,9 +35,9 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.linalg.blas import dsyrk as _dsyrk
 
-from .hankel import check_columns, hankel, split_shifted
+from .hankel import check_columns, hankel
 from .mstd import shift_matrix
-from .subspace import PoleEstimate, leading_svd
+from .subspace import PoleEstimate
 
 TOL = 1e-13
 MAX_STEPS = 60
@@ -351,4 +351,4 @@ def _era_mstd_block(y2: np.ndarray, columns: int, order: int,
     return out
 
 
-__all__ = ["era_mstd", "hankel_gram", "leading_svd", "split_shifted", "top_eigh"]
+__all__ = ["era_mstd", "hankel_gram", "top_eigh"]

@@ -13,30 +13,36 @@ from .mstd import shift_matrix
 from .subspace import PoleEstimate
 
 
-def era_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """ERA poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
+def _per_row(y, columns, order, poles_of) -> PoleEstimate:
+    """Apply ``poles_of(h, order) -> (poles, singular values)`` to each row's Hankel matrix."""
     y = np.atleast_2d(np.asarray(y, dtype=float))
     check_columns(y.shape[-1], columns, order)
     poles = np.empty((len(y), order), complex)
     svs = []
     for k, row in enumerate(y):
-        h1, h2 = split_shifted(hankel(row, columns))
-        u, s, vt = np.linalg.svd(h1, full_matrices=True)
-        w = 1.0 / np.sqrt(s[:order])
-        a = w[:, None] * (u[:, :order].T @ h2 @ vt[:order].T) * w[None, :]
-        poles[k] = np.linalg.eigvals(a)
+        poles[k], s = poles_of(hankel(row, columns), order)
         svs.append(s)
     return PoleEstimate(poles, np.array(svs))
+
+
+def _era_one(h, order):
+    h1, h2 = split_shifted(h)
+    u, s, vt = np.linalg.svd(h1, full_matrices=True)
+    w = 1.0 / np.sqrt(s[:order])
+    a = w[:, None] * (u[:, :order].T @ h2 @ vt[:order].T) * w[None, :]
+    return np.linalg.eigvals(a), s
+
+
+def _mstd_one(h, order):
+    _, s, vt = np.linalg.svd(h, full_matrices=True)
+    return np.linalg.eigvals(shift_matrix(vt[:order].T)), s
+
+
+def era_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
+    """ERA poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
+    return _per_row(y, columns, order, _era_one)
 
 
 def mstd_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """MSTD poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
-    y = np.atleast_2d(np.asarray(y, dtype=float))
-    check_columns(y.shape[-1], columns, order)
-    poles = np.empty((len(y), order), complex)
-    svs = []
-    for k, row in enumerate(y):
-        _, s, vt = np.linalg.svd(hankel(row, columns), full_matrices=True)
-        poles[k] = np.linalg.eigvals(shift_matrix(vt[:order].T))
-        svs.append(s)
-    return PoleEstimate(poles, np.array(svs))
+    return _per_row(y, columns, order, _mstd_one)
