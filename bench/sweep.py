@@ -155,8 +155,16 @@ def execute(
     with warnings.catch_warnings():
         # on Ctrl-C joblib warns that queued units were cancelled: the caller reports that
         warnings.filterwarnings("ignore", message=".*tasks which were still being processed")
-        for res in parallel(delayed(run_unit)(config, u) for u in units):
-            on_unit(res)
+        try:
+            for res in parallel(delayed(run_unit)(config, u) for u in units):
+                on_unit(res)
+        except KeyboardInterrupt:
+            # stop the worker pool before exiting so that its resource tracker has nothing
+            # left to report as leaked
+            from joblib.externals.loky import get_reusable_executor
+
+            get_reusable_executor().shutdown(wait=True, kill_workers=True)
+            raise
 
 
 def assemble(config: Config, results: Iterable[UnitResult]) -> SweepResult:
