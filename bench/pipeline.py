@@ -89,9 +89,8 @@ def run_study(
     execute(config, todo, jobs, finished, backend=backend, scheduler=scheduler)
     sweep = assemble(config, results)
     summary = stats.summary_table(config, sweep)
-    ref = config.estimate.reference
-    differences = stats.differences_table(config, sweep, reference=ref)
-    trends = stats.trends_table(config, sweep, reference=ref)
+    differences = stats.differences_table(config, sweep)
+    trends = stats.trends_table(config, sweep)
     tables = {SUMMARY: summary, DIFFERENCES: differences, TRENDS: trends}
     if {"era", "mstd"} <= set(config.estimate.methods):
         tables[CLAIMS] = claims.evaluate(summary, differences, trends, config.signal.samples)

@@ -39,7 +39,6 @@ from .config import Config
 from .crb import crb
 from .sweep import SweepResult
 
-REFERENCE_METHOD = "mstd"
 LEVEL = 0.95
 QUANTITIES = ("damping", "frequency_hz")
 DIFF_STATS = tuple(f"diff_{s}_{q}" for q in QUANTITIES for s in ("mean", "rms"))
@@ -170,15 +169,17 @@ def _pairs(config: Config, reference: str) -> list[tuple[int, int]]:
 
 
 def differences_table(
-    config: Config, result: SweepResult, reference: str = REFERENCE_METHOD
+    config: Config, result: SweepResult, reference: str | None = None
 ) -> pd.DataFrame:
-    """Method minus ``reference`` per (snr_db, columns, mode), with paired 95 % intervals.
+    """Method minus ``reference`` (default: the config's) per (snr_db, columns, mode), with
+    paired 95 % intervals.
 
     Columns: ``snr_db, columns, mode, method, reference, paired``, then for each of
     ``diff_mean_damping, diff_rms_damping, diff_mean_frequency_hz, diff_rms_frequency_hz``:
     the value, ``_se``, ``_ci_low`` and ``_ci_high``. With ERA and MSTD this is the Note's
     ERA - MSTD.
     """
+    reference = reference or config.estimate.reference
     snrs, cols = config.sweep.snr_db, config.sweep.columns
     n_modes = len(config.signal.modes)
     frames = []
@@ -213,7 +214,7 @@ def differences_table(
 
 
 def trends_table(
-    config: Config, result: SweepResult, reference: str = REFERENCE_METHOD
+    config: Config, result: SweepResult, reference: str | None = None
 ) -> pd.DataFrame:
     """Linear combinations across column counts of each difference, with 95 % intervals.
 
@@ -223,6 +224,7 @@ def trends_table(
     headline SNR's, the first in the config; ``versus_snr_db`` names it). Columns:
     ``estimate, se, ci_low, ci_high`` (``estimate +- z se``, normal, since R is large).
     """
+    reference = reference or config.estimate.reference
     snrs, cols = config.sweep.snr_db, np.asarray(config.sweep.columns, dtype=float)
     R = config.sweep.realisations
     z = _st.norm.ppf(0.5 + LEVEL / 2)

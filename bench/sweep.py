@@ -79,15 +79,6 @@ def paired_modes(poles: np.ndarray, dt: float, s_true: np.ndarray) -> tuple[np.n
     return frequency_damping(assign_to_modes(continuous_poles(poles, dt), s_true))
 
 
-def estimate_modes(
-    y: np.ndarray, columns: int, order: int, method: str, dt: float, s_true: np.ndarray,
-    algorithm: str = "svd",
-) -> tuple[np.ndarray, np.ndarray]:
-    """Frequency (Hz) and damping of each true mode's paired pole for one method."""
-    poles = estimate_poles(y, columns, order, (method,), algorithm)[method].poles
-    return paired_modes(poles, dt, s_true)
-
-
 def run_unit(config: Config, unit: WorkUnit) -> UnitResult:
     """Compute one work unit (one BLAS thread: parallelism is across units)."""
     sig = config.signal

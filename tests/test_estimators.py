@@ -5,8 +5,14 @@ import pytest
 from conftest import note_signal
 from plain_reference import POLES, estimate_one
 
-from bench.kernels import ESTIMATORS, era, mstd, shift_matrix
-from bench.sweep import estimate_modes
+from bench.kernels import ESTIMATORS, era, estimate_poles, mstd, shift_matrix
+from bench.sweep import paired_modes
+
+
+def estimate_modes(y, columns, order, method, dt, s_true):
+    """Frequency (Hz) and damping per true mode by one method on the batched SVD path."""
+    return paired_modes(estimate_poles(y, columns, order, (method,), "svd")[method].poles,
+                        dt, s_true)
 
 COLUMNS = [60, 77, 100, 123, 140]
 

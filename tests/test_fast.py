@@ -89,7 +89,6 @@ def test_batched_equals_single_and_independent_of_batch(rng):
 def test_unconverged_matrices_fall_back_to_the_plain_svd(rng, monkeypatch):
     sig = note_signal()
     y = sig.clean() + sig.noise_sigma(0.0) * rng.standard_normal((5, sig.samples))
-    monkeypatch.setattr(fast_mod, "MAX_STEPS", 0)
     real_top = fast_mod.top_eigh
 
     def never(g, n, start=None, **kw):
