@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .kernels import KERNEL_VERSION
 from .signals import Mode, SignalModel
 
@@ -218,6 +220,22 @@ def _columns(raw: Any, source: str | None) -> tuple[int, ...]:
     raise ConfigError(field, raw, "must be {start, stop, step} or a non-empty list", source)
 
 
+def _check_power(signal: SignalModel, source: str | None) -> None:
+    """The SNR is relative to the noise-free signal's mean square: it must be a normal float."""
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        power = np.mean(signal.clean() ** 2, axis=0)
+    bad = ~((power >= np.finfo(float).tiny) & (power < np.inf))
+    if np.any(bad):
+        where = "" if np.ndim(power) == 0 else f" in channel {tuple(int(i) for i in np.argwhere(bad)[0])}"
+        value = float(np.ravel(power)[np.flatnonzero(np.ravel(bad))[0]])
+        raise ConfigError(
+            "signal", value,
+            f"the noise-free signal's mean square{where} must be a positive, finite, normal "
+            "number (the SNR is defined relative to it); check signal.dt and the modes' "
+            "amplitude and frequency (a phase advance or amplitude that under- or overflows)",
+            source)
+
+
 def parse_config(doc: dict, source: str | None = None) -> Config:
     """Validate a config document (as read from TOML) and build a :class:`Config`.
 
@@ -320,6 +338,7 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
             f"the per-realisation results would need {need / 2**30:.1f} GiB of memory (limit "
             f"{MAX_RESULT_BYTES / 2**30:.0f} GiB): use fewer realisations or a smaller grid, "
             "or split the study by seed", source)
+    _check_power(signal, source)  # after the memory rule: it evaluates the whole record
 
     run = _table(doc, "run", source, required=False)
     _unknown(run, ("jobs", "chunk"), "run.", source)

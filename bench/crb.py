@@ -96,21 +96,29 @@ def crb(model: SignalModel, noise_sigma) -> Bound:
     -------
     Bound
         ``damping`` (dimensionless) and ``frequency_hz`` (Hz): the smallest standard deviation
-        any unbiased estimator can reach, with every mode's four parameters unknown.
+        any unbiased estimator can reach, with every mode's four parameters unknown. NaN
+        where the Fisher matrix is singular (a parameter is not identifiable, e.g. two
+        coincident modes or a mode whose phase advance per sample underflows) or so
+        ill-conditioned that the computed variance comes out negative.
     """
     if model.is_mimo:
         f_mat, index = _mimo_fisher(model, noise_sigma)
     else:
         f_mat = fisher(model, float(noise_sigma))
         index = [(4 * i + 2, 4 * i + 3) for i in range(len(model.modes))]
-    cov = np.linalg.inv(f_mat)
+    try:
+        cov = np.linalg.inv(f_mat)
+    except np.linalg.LinAlgError:  # exactly singular: some parameter is not identifiable
+        cov = np.full_like(f_mat, np.nan)
     n = len(model.modes)
     zeta, freq = np.empty(n), np.empty(n)
     for i, (mode, w) in enumerate(zip(model.modes, model.omega, strict=True)):
         sigma, wd = mode.damping * w, w * np.sqrt(1.0 - mode.damping**2)
         block = cov[np.ix_(index[i], index[i])]
-        g_zeta = np.array([wd**2 / w**3, -sigma * wd / w**3])
-        g_freq = np.array([sigma / w, wd / w]) / (2.0 * np.pi)
-        zeta[i] = np.sqrt(g_zeta @ block @ g_zeta)
-        freq[i] = np.sqrt(g_freq @ block @ g_freq)
+        # a negative variance (numerically singular) or an underflowing w**3: NaN, no warning
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            g_zeta = np.array([wd**2 / w**3, -sigma * wd / w**3])
+            g_freq = np.array([sigma / w, wd / w]) / (2.0 * np.pi)
+            zeta[i] = np.sqrt(g_zeta @ block @ g_zeta)
+            freq[i] = np.sqrt(g_freq @ block @ g_freq)
     return Bound(zeta, freq)

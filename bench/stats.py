@@ -55,7 +55,8 @@ def _nanstats(x: np.ndarray, truth: np.ndarray) -> dict[str, np.ndarray]:
     """Per-cell statistics over the realisation axis (-2) of ``x`` (..., R, modes)."""
     ok = ~np.isnan(x)
     n = ok.sum(axis=-2)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    # an empty cell divides by zero; a gross outlier's squared error may overflow to inf
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         mean = np.where(ok, x, 0.0).sum(axis=-2) / n
         dev = np.where(ok, x - mean[..., None, :], 0.0)
         std = np.sqrt((dev**2).sum(axis=-2) / (n - 1))

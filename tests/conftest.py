@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 
 from bench.config import parse_config
 from bench.signals import Mode, SignalModel
+
+# Property tests are derandomised by default, so CI is a fixed, reproducible set of examples;
+# `MSTD_BENCH_HYPOTHESIS=explore pytest -k never_traceback` searches afresh, with many more.
+_COMMON = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+settings.register_profile("ci", derandomize=True, max_examples=60, **_COMMON)
+settings.register_profile("explore", max_examples=2000, **_COMMON)
+settings.load_profile(os.environ.get("MSTD_BENCH_HYPOTHESIS", "ci"))
 
 
 def note_signal(unit: str = "rad/s", samples: int = 200) -> SignalModel:

@@ -1,5 +1,6 @@
 import copy
 from pathlib import Path
+from typing import NamedTuple
 
 import pytest
 from conftest import study_doc
@@ -50,62 +51,72 @@ def _set(doc, path, value):
 
 
 _DELETE = object()
+SAME = object()
+
+
+class Bad(NamedTuple):
+    """A bad config value and what the refusal must say about it."""
+
+    path: str  # where to put it in the document
+    value: object
+    field: str  # the field the message names
+    rule: str  # a phrase of the rule
+    shown: object = SAME  # the value the message names, when not ``value`` itself
+
 
 BAD = [
-    ("signal.samples", 0, "signal.samples", ">= 4"),
-    ("signal.samples", 200.5, "signal.samples", "integer"),
-    ("signal.dt", -0.1, "signal.dt", "> 0"),
-    ("signal.dt", "fast", "signal.dt", "number"),
-    ("signal.frequency_unit", "rpm", "signal.frequency_unit", "rad/s"),
-    ("signal.modes", [], "signal.modes", "non-empty"),
-    ("signal.modes.0.damping", 1.0, "signal.modes[0].damping", "0 <= damping < 1"),
-    ("signal.modes.0.damping", -0.1, "signal.modes[0].damping", "0 <= damping < 1"),
-    ("signal.modes.0.amplitude", 0.0, "signal.modes[0].amplitude", "non-zero"),
-    ("signal.modes.1.frequency", 16.0, "signal.modes[1].frequency", "Nyquist"),
-    ("signal.modes.0.freq", 1.0, "signal.modes[0].freq", "did you mean 'frequency'"),
-    ("sweep.columns", [60, 60], "sweep.columns", "duplicate"),
-    ("sweep.columns", [197], "sweep.columns", "order=4"),
-    ("sweep.columns", {"start": 60, "stop": 50}, "sweep.columns.stop", ">= start"),
-    ("sweep.snr_db", [10.0, 10.0], "sweep.snr_db", "duplicate"),
-    ("sweep.snr_db", [float("nan")], "sweep.snr_db[0]", "finite"),
-    ("sweep.snr_db", ["loud"], "sweep.snr_db[0]", "number"),
-    ("sweep.snr_db", [1e6], "sweep.snr_db[0]", "-100 .. 200 dB"),
-    ("sweep.realisations", 0, "sweep.realisations", ">= 1"),
-    ("sweep.realisations", True, "sweep.realisations", "integer"),
-    ("sweep.realisations", 10**9, "sweep.realisations", "GiB of memory"),
-    ("sweep.seed", -1, "sweep.seed", ">= 0"),
-    ("sweep.realisation", 5, "sweep.realisation", "did you mean 'realisations'"),
-    ("estimate.methods", ["era", "esprit"], "estimate.methods[1]", "unknown method"),
-    ("estimate.methods", ["era", "era"], "estimate.methods", "duplicate"),
-    ("estimate.order", 3, "estimate.order", "even"),
-    ("estimate.reference", "ls", "estimate.reference", "one of estimate.methods"),
-    ("estimate.algorithm", "gpu", "estimate.algorithm", "one of fast, svd, loop"),
-    ("run.jobs", 0, "run.jobs", ">= 1"),
-    ("name", "a/b", "name", "letters"),
-    ("extra", 1, "extra", "unknown key"),
+    Bad("signal.samples", 0, "signal.samples", ">= 4"),
+    Bad("signal.samples", 200.5, "signal.samples", "integer"),
+    Bad("signal.dt", -0.1, "signal.dt", "> 0"),
+    Bad("signal.dt", "fast", "signal.dt", "number"),
+    Bad("signal.frequency_unit", "rpm", "signal.frequency_unit", "rad/s"),
+    Bad("signal.modes", [], "signal.modes", "non-empty"),
+    Bad("signal.modes.0.damping", 1.0, "signal.modes[0].damping", "0 <= damping < 1"),
+    Bad("signal.modes.0.damping", -0.1, "signal.modes[0].damping", "0 <= damping < 1"),
+    Bad("signal.modes.0.amplitude", 0.0, "signal.modes[0].amplitude", "non-zero"),
+    Bad("signal.modes.1.frequency", 16.0, "signal.modes[1].frequency", "Nyquist"),
+    Bad("signal.modes.0.freq", 1.0, "signal.modes[0].freq", "did you mean 'frequency'"),
+    Bad("sweep.columns", [60, 60], "sweep.columns", "duplicate"),
+    Bad("sweep.columns", [197], "sweep.columns", "order=4", shown=197),
+    Bad("sweep.columns", {"start": 60, "stop": 50}, "sweep.columns.stop", ">= start", shown=50),
+    Bad("sweep.snr_db", [10.0, 10.0], "sweep.snr_db", "duplicate"),
+    Bad("sweep.snr_db", [float("nan")], "sweep.snr_db[0]", "finite", shown=float("nan")),
+    Bad("sweep.snr_db", ["loud"], "sweep.snr_db[0]", "number", shown="loud"),
+    Bad("sweep.snr_db", [1e6], "sweep.snr_db[0]", "-100 .. 200 dB", shown=1e6),
+    Bad("sweep.realisations", 0, "sweep.realisations", ">= 1"),
+    Bad("sweep.realisations", True, "sweep.realisations", "integer"),
+    Bad("sweep.realisations", 10**9, "sweep.realisations", "GiB of memory"),
+    Bad("sweep.seed", -1, "sweep.seed", ">= 0"),
+    Bad("sweep.realisation", 5, "sweep.realisation", "did you mean 'realisations'"),
+    Bad("estimate.methods", ["era", "esprit"], "estimate.methods[1]", "unknown method", shown="esprit"),
+    Bad("estimate.methods", ["era", "era"], "estimate.methods", "duplicate"),
+    Bad("estimate.order", 3, "estimate.order", "even"),
+    Bad("estimate.reference", "ls", "estimate.reference", "one of estimate.methods"),
+    Bad("estimate.algorithm", "gpu", "estimate.algorithm", "one of fast, svd, loop"),
+    Bad("run.jobs", 0, "run.jobs", ">= 1"),
+    Bad("name", "a/b", "name", "letters"),
+    Bad("extra", 1, "extra", "unknown key"),
+    # the SNR is relative to the signal's mean square: under- or overflowing it is refused
+    Bad("signal.dt", 2.2250738585e-313, "signal", "mean square", shown=0.0),
+    Bad("signal.modes.0.amplitude", 1e200, "signal", "mean square", shown=float("inf")),
 ]
 
 
-@pytest.mark.parametrize(("path", "value", "field", "rule"), BAD, ids=[b[0] + "=" + repr(b[1]) for b in BAD])
-def test_bad_values_are_refused_naming_field_and_value(path, value, field, rule):
+@pytest.mark.parametrize("bad", BAD, ids=[b.path + "=" + repr(b.value) for b in BAD])
+def test_bad_values_are_refused_naming_field_and_value(bad):
+    path, value, field, rule = bad[:4]
     doc = copy.deepcopy(study_doc())
     _set(doc, path, value)
     with pytest.raises(ConfigError) as info:
         parse_config(doc, "x.toml")
     assert info.value.field == field
     msg = str(info.value)
-    assert msg.startswith(f"x.toml: {field} = {_shown(value)!r}: ") and rule in msg
+    assert msg.startswith(f"x.toml: {field} = {shown(bad)!r}: ") and rule in msg
 
 
-def _shown(value):
-    """The offending value a message names: the element for a bad list item or range end."""
-    if isinstance(value, list) and len(value) == 1 and not isinstance(value[0], dict):
-        return value[0]
-    if isinstance(value, list) and value and value[-1] == "esprit":
-        return "esprit"
-    if isinstance(value, dict):
-        return value["stop"]
-    return value
+def shown(bad: Bad):
+    """The value a refusal of ``bad`` names."""
+    return bad.value if bad.shown is SAME else bad.shown
 
 
 def test_missing_required_field():

@@ -13,9 +13,9 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import study_doc
-from hypothesis import HealthCheck, given, settings
+from hypothesis import example, given
 from hypothesis import strategies as st
-from test_config import BAD, _set, _shown
+from test_config import BAD, _set, shown
 from toml_writer import dumps
 from typer.testing import CliRunner
 
@@ -30,15 +30,16 @@ def write(tmp_path, doc, name="c.toml"):
     return path
 
 
-@pytest.mark.parametrize(("path", "value", "field", "rule"), BAD, ids=[b[0] + "=" + repr(b[1]) for b in BAD])
-def test_every_validation_rule_through_the_cli(tmp_path, path, value, field, rule):
+@pytest.mark.parametrize("bad", BAD, ids=[b.path + "=" + repr(b.value) for b in BAD])
+def test_every_validation_rule_through_the_cli(tmp_path, bad):
+    path, value, field, rule = bad[:4]
     doc = copy.deepcopy(study_doc())
     _set(doc, path, value)
     cfg = write(tmp_path, doc)
     out = tmp_path / "out"
     res = runner.invoke(app, ["run", str(cfg), "--out", str(out)])
     assert res.exit_code == 2, res.output
-    assert f"{field} = {_shown(value)!r}: " in res.output and rule in res.output
+    assert f"{field} = {shown(bad)!r}: " in res.output and rule in res.output
     assert "Traceback" not in res.output
     assert not out.exists()
 
@@ -61,11 +62,15 @@ def test_out_is_a_file(tmp_path):
     assert res.exit_code == 2 and "not a directory" in res.output
 
 
+_BASE = study_doc(columns=[80], snr_db=[10.0], realisations=2)
+
+
 def _mutations():
     """Malformed documents: a valid small study with one field deleted, retyped or replaced."""
-    base = study_doc(columns=[80], snr_db=[10.0], realisations=2)
+    base = _BASE
     paths = ["name", "signal.samples", "signal.dt", "signal.frequency_unit", "signal.modes",
-             "signal.modes.0.damping", "signal.modes.1.frequency", "sweep.columns",
+             "signal.modes.0.damping", "signal.modes.0.amplitude", "signal.modes.1.frequency",
+             "sweep.columns",
              "sweep.snr_db", "sweep.realisations", "sweep.seed", "estimate.methods",
              "estimate.order", "run.jobs", "run.chunk"]
     values = st.one_of(
@@ -77,8 +82,11 @@ def _mutations():
     return st.tuples(st.just(base), st.sampled_from(paths), values)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(case=_mutations())
+# found by an earlier search: a subnormal dt leaves the noise-free signal all zeros
+@example(case=(_BASE, "signal.dt", 2.2250738585e-313))
+@example(case=(_BASE, "signal.modes.1.frequency", 1e-200))  # and a singular Fisher matrix
+@example(case=(_BASE, "signal.modes.0.amplitude", 1e200))  # its mean square overflows
 def test_malformed_configs_never_traceback(tmp_path, case):
     base, path, value = case
     doc = copy.deepcopy(base)
@@ -102,7 +110,6 @@ def test_malformed_configs_never_traceback(tmp_path, case):
         assert (out / "summary.csv").exists()
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(text=st.text(max_size=200))
 def test_garbage_files_never_traceback(tmp_path, text):
     cfg = tmp_path / "g.toml"

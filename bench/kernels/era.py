@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from .hankel import check_columns, hankel, split_shifted
-from .subspace import PoleEstimate, leading_svd
+from .subspace import PoleEstimate, eigvals_or_nan, leading_svd, scale_free
 
 
+@scale_free()
 def era(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """Discrete poles of ``y`` by ERA.
 
@@ -34,4 +35,4 @@ def era(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     p, s, q, s_all = leading_svd(h1, order)
     w = 1.0 / np.sqrt(s)
     a = w[..., :, None] * (np.swapaxes(p, -1, -2) @ h2 @ q) * w[..., None, :]
-    return PoleEstimate(np.linalg.eigvals(a), s_all)
+    return PoleEstimate(eigvals_or_nan(a), s_all)

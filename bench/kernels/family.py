@@ -20,7 +20,7 @@ import numpy as np
 
 from .hankel import check_columns, hankel
 from .mstd import mstd, shift_matrix
-from .subspace import PoleEstimate, leading_svd
+from .subspace import PoleEstimate, eigvals_or_nan, leading_svd, per_matrix_or_nan, scale_free
 
 CADZOW_TOL = 1e-10
 CADZOW_MAX = 200
@@ -51,6 +51,7 @@ def companion(coeffs: np.ndarray) -> np.ndarray:
     return m
 
 
+@scale_free()
 def ls(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """Least-squares characteristic polynomial (Prony): ``y_{k+n} = -sum_i a_i y_{k+i}``.
 
@@ -62,12 +63,13 @@ def ls(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     h = hankel(y2, order)  # (B, N - n, n + 1)
     a_mat, rhs = h[..., :order], h[..., order]
     q, r = np.linalg.qr(a_mat)
-    coef = np.linalg.solve(r, np.einsum("bij,bi->bj", q, rhs)[..., None])[..., 0]
-    poles = np.linalg.eigvals(companion(-coef))
+    coef = per_matrix_or_nan(np.linalg.solve, r, np.einsum("bij,bi->bj", q, rhs)[..., None])[..., 0]
+    poles = eigvals_or_nan(companion(-coef))
     sv = np.linalg.svd(a_mat, compute_uv=False)
-    return PoleEstimate(poles.reshape(*lead, order), sv.reshape(*lead, -1))
+    return PoleEstimate(poles.reshape(*lead, order), sv.reshape(*lead, sv.shape[-1]))
 
 
+@scale_free()
 def kung(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """Kung's method: least-squares shift invariance of the left singular subspace of ``H``.
 
@@ -77,10 +79,11 @@ def kung(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     y2, lead = _flat(y)
     check_columns(y2.shape[-1], columns, order)
     u, _, _, s_all = leading_svd(hankel(y2, columns), order)
-    poles = np.linalg.eigvals(shift_matrix(u))
-    return PoleEstimate(poles.reshape(*lead, order), s_all.reshape(*lead, -1))
+    poles = eigvals_or_nan(shift_matrix(u))
+    return PoleEstimate(poles.reshape(*lead, order), s_all.reshape(*lead, s_all.shape[-1]))
 
 
+@scale_free()
 def tls_esprit(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """TLS-ESPRIT on the right signal subspace ``S`` of ``H`` (``(c+1) x n``).
 
@@ -94,9 +97,9 @@ def tls_esprit(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     vt = np.linalg.svd(pair, full_matrices=False)[2]
     vv = np.swapaxes(vt, -1, -2)
     v12, v22 = vv[:, :order, order:], vv[:, order:, order:]
-    psi = -v12 @ np.linalg.inv(v22)
-    poles = np.linalg.eigvals(psi)
-    return PoleEstimate(poles.reshape(*lead, order), s_all.reshape(*lead, -1))
+    psi = -v12 @ per_matrix_or_nan(np.linalg.inv, v22)
+    poles = eigvals_or_nan(psi)
+    return PoleEstimate(poles.reshape(*lead, order), s_all.reshape(*lead, s_all.shape[-1]))
 
 
 def antidiagonal_mean(h: np.ndarray, samples: int) -> np.ndarray:
@@ -139,6 +142,7 @@ def cadzow(y: np.ndarray, columns: int, order: int) -> tuple[np.ndarray, np.ndar
     return cur, its
 
 
+@scale_free()
 def mstd_iter(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """MSTD on the Cadzow-denoised record (see :func:`cadzow` for the stopping rule)."""
     y2, lead = _flat(y)
@@ -146,4 +150,4 @@ def mstd_iter(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     den, _ = cadzow(y2, columns, order)
     est = mstd(den, columns, order)
     return PoleEstimate(est.poles.reshape(*lead, order),
-                        est.singular_values.reshape(*lead, -1))
+                        est.singular_values.reshape(*lead, est.singular_values.shape[-1]))

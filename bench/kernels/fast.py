@@ -37,7 +37,7 @@ from scipy.linalg.blas import dsyrk as _dsyrk
 
 from .hankel import check_columns, hankel
 from .mstd import shift_matrix
-from .subspace import PoleEstimate
+from .subspace import PoleEstimate, eigvals_or_nan, scale_free
 
 TOL = 1e-13
 MAX_STEPS = 60
@@ -176,6 +176,10 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
         x = np.concatenate([start, g @ _start_block(m, p - start.shape[-1])], axis=-1)
     else:
         x = start
+    lost = ~np.isfinite(x).all(axis=(1, 2))
+    if lost.any():  # a warm start built from a zero direction (rank-deficient data): start cold
+        x = x.copy()
+        x[lost] = g[lost] @ _start_block(m, x.shape[-1])
     w_out, x_out = np.empty((bsz, p)), np.empty((bsz, m, p))
     ok = np.zeros(bsz, dtype=bool)
     active = np.arange(bsz)
@@ -187,18 +191,21 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
     for step in range(max_steps + 1):
         res = np.linalg.norm(gx[:, :, :n] - x[:, :, :n] * w[:, None, :n], axis=1).max(axis=1)
         gap = w[:, n - 1] - w[:, n] if p > n else w[:, n - 1]
-        done = (gap > 0) & (res <= tol * gap)
+        converged = (gap > 0) & (res <= tol * gap)
+        upper = w[:, n] if p > n else 0.5 * w[:, n - 1]
+        # a spectrum with no positive bound to filter below (numerically rank-deficient data),
+        # or a non-finite one, cannot be iterated: the caller's exact fallback takes it
+        done = converged | ~(np.isfinite(res) & (upper > 0))
         if step == max_steps:
             done[:] = True
         idx = active[done]
         w_out[idx], x_out[idx] = w[done], x[done]
-        ok[idx] = (gap[done] > 0) & (res[done] <= tol * gap[done])
+        ok[idx] = converged[done]
         if done.all():
             break
         keep = ~done
         if not keep.all():
-            active, ga, w, x = active[keep], ga[keep], w[keep], x[keep]
-        upper = w[:, n] if p > n else 0.5 * w[:, n - 1]
+            active, ga, w, x, upper = active[keep], ga[keep], w[keep], x[keep], upper[keep]
         w, x, gx = _rayleigh_ritz(ga, _chebyshev(ga, x, degree, upper))
     return w_out, x_out, ok
 
@@ -252,6 +259,7 @@ def _fallback(y, columns, order, bad, era_poles, mstd_poles, sv_era, sv_mstd):
             mstd_poles[bad], sv_mstd[bad] = m.poles, m.singular_values[:, :order]
 
 
+@scale_free()
 def era_mstd(y: np.ndarray, columns: int, order: int,
              methods: tuple[str, ...] = ("era", "mstd")) -> dict[str, PoleEstimate]:
     """ERA and/or MSTD poles of every signal, sharing one structured Gram matrix.
@@ -307,14 +315,14 @@ def _era_mstd_block(y2: np.ndarray, columns: int, order: int,
             bad |= ~ok
             m = g[:, :columns, 1:]
             a = _tmul(q, m @ q) / w[:, :, None]
-            era_poles[:] = np.linalg.eigvals(a)
+            era_poles[:] = eigvals_or_nan(a)
             sv_era[:] = np.sqrt(np.maximum(w, 0.0))
             start = _bordered_start(g, qb)
         if want_mstd:
             wb, vb, ok = top_eigh(g, n, start)
             w, v = wb[:, :n], vb[:, :, :n]
             bad |= ~ok
-            mstd_poles[:] = np.linalg.eigvals(shift_matrix(v))
+            mstd_poles[:] = eigvals_or_nan(shift_matrix(v))
             sv_mstd[:] = np.sqrt(np.maximum(w, 0.0))
     else:  # row side: K = Hr Hr^T with r + 1 rows and c columns
         k = hankel_gram(y2, columns, rows + 1)
@@ -326,7 +334,7 @@ def _era_mstd_block(y2: np.ndarray, columns: int, order: int,
             bad |= ~ok
             nmat = k[:, 1:, :rows]
             a = _tmul(p, nmat @ p) / w[:, None, :]
-            era_poles[:] = np.linalg.eigvals(a)
+            era_poles[:] = eigvals_or_nan(a)
             sv_era[:] = np.sqrt(np.maximum(w, 0.0))
             start = pb
         if want_mstd:
@@ -340,7 +348,7 @@ def _era_mstd_block(y2: np.ndarray, columns: int, order: int,
             # H^T as a contiguous array: numpy's batched matmul is slow on strided views
             ht = np.ascontiguousarray(np.swapaxes(hankel(y2, columns), -1, -2))
             v = (ht @ u) / np.sqrt(w)[:, None, :]
-            mstd_poles[:] = np.linalg.eigvals(shift_matrix(v))
+            mstd_poles[:] = eigvals_or_nan(shift_matrix(v))
             sv_mstd[:] = np.sqrt(np.maximum(w, 0.0))
     _fallback(y2, columns, order, bad, era_poles, mstd_poles, sv_era, sv_mstd)
     out = {}

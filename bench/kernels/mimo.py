@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from .subspace import PoleEstimate, leading_svd
+from .subspace import PoleEstimate, eigvals_or_nan, leading_svd, scale_free
 
 
 def check_block_columns(samples: int, outputs: int, inputs: int, columns: int, order: int) -> None:
@@ -51,6 +51,7 @@ def block_shift_matrix(s2: np.ndarray, inputs: int) -> np.ndarray:
     return np.swapaxes(g2, -1, -2) @ g1 @ bracket
 
 
+@scale_free(3)
 def era_mimo(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """ERA on the block Hankel matrix of ``y`` (shape (..., N, p, q))."""
     y = np.asarray(y, dtype=float)
@@ -61,16 +62,17 @@ def era_mimo(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     u, s, v, s_all = leading_svd(h1, order)
     w = 1.0 / np.sqrt(s)
     a = w[..., :, None] * (np.swapaxes(u, -1, -2) @ h2 @ v) * w[..., None, :]
-    return PoleEstimate(np.linalg.eigvals(a), s_all)
+    return PoleEstimate(eigvals_or_nan(a), s_all)
 
 
+@scale_free(3)
 def mstd_mimo(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """MSTD on the block Hankel matrix of ``y`` (shape (..., N, p, q))."""
     y = np.asarray(y, dtype=float)
     n, p, q = y.shape[-3:]
     check_block_columns(n, p, q, columns, order)
     _, _, v, s_all = leading_svd(block_hankel(y, columns), order)
-    return PoleEstimate(np.linalg.eigvals(block_shift_matrix(v, q)), s_all)
+    return PoleEstimate(eigvals_or_nan(block_shift_matrix(v, q)), s_all)
 
 
 MIMO_ESTIMATORS = {"era": era_mimo, "mstd": mstd_mimo}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .hankel import check_columns, hankel
-from .subspace import PoleEstimate, leading_svd
+from .subspace import PoleEstimate, eigvals_or_nan, leading_svd, scale_free
 
 
 def shift_matrix(s2: np.ndarray) -> np.ndarray:
@@ -32,6 +32,7 @@ def shift_matrix(s2: np.ndarray) -> np.ndarray:
     return np.swapaxes(g2, -1, -2) @ g1 @ bracket
 
 
+@scale_free()
 def mstd(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """Discrete poles of ``y`` by MSTD.
 
@@ -57,4 +58,4 @@ def mstd(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     y = np.asarray(y, dtype=float)
     check_columns(y.shape[-1], columns, order)
     _, _, v, s_all = leading_svd(hankel(y, columns), order)
-    return PoleEstimate(np.linalg.eigvals(shift_matrix(v)), s_all)
+    return PoleEstimate(eigvals_or_nan(shift_matrix(v)), s_all)

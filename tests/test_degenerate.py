@@ -1,0 +1,86 @@
+"""Every kernel over the whole float range and on degenerate data: exact scale invariance,
+NaN poles (a counted failure) instead of an exception, rows that never affect each other."""
+
+import numpy as np
+import pytest
+from conftest import note_signal
+
+from bench.crb import crb
+from bench.kernels import (
+    ESTIMATORS,
+    MIMO_ESTIMATORS,
+    era,
+    era_loop,
+    era_mstd,
+    mstd,
+    mstd_loop,
+)
+from bench.signals import Mode, SignalModel
+
+SISO = {**ESTIMATORS, "era-loop": era_loop, "mstd-loop": mstd_loop,
+        "fast": lambda y, c, n: era_mstd(y, c, n)["mstd"],
+        "fast-era": lambda y, c, n: era_mstd(y, c, n)["era"]}
+
+
+def _noisy(rng, rows=3):
+    sig = note_signal()
+    return sig.clean() + 0.3 * rng.standard_normal((rows, sig.samples))
+
+
+@pytest.mark.parametrize("name", list(SISO))
+@pytest.mark.parametrize("power", [-300, 300])  # 2**±600: far outside the direct range
+def test_scaling_by_a_power_of_two_changes_nothing_but_the_singular_values(rng, name, power):
+    """y * 2**(2p) is exact, so the poles must be bit-identical and the singular values scale
+    exactly; without rescaling inside, the Gram and SVD would under- or overflow."""
+    kernel = SISO[name]
+    y = _noisy(rng)
+    ref = kernel(y, 80, 4)
+    big = kernel(np.ldexp(y, 2 * power), 80, 4)
+    assert np.isfinite(ref.poles).all()
+    np.testing.assert_array_equal(big.poles, ref.poles)
+    np.testing.assert_array_equal(big.singular_values, np.ldexp(ref.singular_values, 2 * power))
+
+
+@pytest.mark.parametrize("name", list(MIMO_ESTIMATORS))
+def test_mimo_scaling_is_exact(rng, name):
+    y = rng.standard_normal((2, 120, 2, 2)) + np.sin(0.3 * np.arange(120))[None, :, None, None]
+    ref = MIMO_ESTIMATORS[name](y, 50, 4)
+    big = MIMO_ESTIMATORS[name](np.ldexp(y, 1000), 50, 4)
+    np.testing.assert_array_equal(big.poles, ref.poles)
+    np.testing.assert_array_equal(big.singular_values, np.ldexp(ref.singular_values, 1000))
+
+
+@pytest.mark.parametrize("name", list(SISO))
+def test_a_zero_signal_has_nan_poles_and_leaves_the_other_rows_alone(rng, name):
+    kernel = SISO[name]
+    y = _noisy(rng)
+    mixed = np.concatenate([y[:1], np.zeros((1, y.shape[1])), y[1:]])
+    ref, out = kernel(y, 80, 4), kernel(mixed, 80, 4)
+    assert np.isnan(out.poles[1]).all() and (out.singular_values[1] == 0).all()
+    np.testing.assert_array_equal(out.poles[[0, 2, 3]], ref.poles)
+    np.testing.assert_array_equal(out.singular_values[[0, 2, 3]], ref.singular_values)
+    single = kernel(np.zeros(y.shape[1]), 80, 4)
+    assert single.poles.shape == (4,) and np.isnan(single.poles).all()
+
+
+@pytest.mark.parametrize("columns", [80, 130])  # column-side and row-side Gram
+def test_rank_deficient_data_fall_back_to_the_plain_result(columns):
+    """An impulse has a rank-1 Hankel matrix: the subspace iteration has nothing to filter
+    below, so the fast path must hand it to the plain SVD and agree with it exactly."""
+    y = np.zeros((2, 200))
+    y[0, 0] = 1.0
+    y[1, :3] = [1.0, -0.5, 0.25]
+    fast = era_mstd(y, columns, 4)
+    for name, plain in (("era", era), ("mstd", mstd)):
+        ref = plain(y, columns, 4)
+        np.testing.assert_array_equal(fast[name].poles, ref.poles)
+        np.testing.assert_array_equal(fast[name].singular_values, ref.singular_values[:, :4])
+
+
+def test_crb_of_coincident_modes_is_nan_not_an_exception():
+    """Two identical modes make the Fisher matrix exactly singular: no bound exists."""
+    sig = SignalModel((Mode(1.0, 1.0, 0.02), Mode(1.0, 1.0, 0.02)), 0.2, 200, "rad/s")
+    bound = crb(sig, 0.1)
+    assert np.isnan(bound.damping).all() and np.isnan(bound.frequency_hz).all()
+    ok = crb(note_signal(), 0.1)
+    assert np.isfinite(ok.damping).all() and (ok.damping > 0).all()
