@@ -51,7 +51,7 @@ def test_mimo_scaling_is_exact(rng, name):
 
 
 @pytest.mark.parametrize("name", list(SISO))
-def test_a_zero_signal_has_nan_poles_and_leaves_the_other_rows_alone(rng, name):
+def test_a_zero_or_non_finite_signal_has_nan_poles_and_leaves_the_other_rows_alone(rng, name):
     kernel = SISO[name]
     y = _noisy(rng)
     mixed = np.concatenate([y[:1], np.zeros((1, y.shape[1])), y[1:]])
@@ -61,6 +61,11 @@ def test_a_zero_signal_has_nan_poles_and_leaves_the_other_rows_alone(rng, name):
     np.testing.assert_array_equal(out.singular_values[[0, 2, 3]], ref.singular_values)
     single = kernel(np.zeros(y.shape[1]), 80, 4)
     assert single.poles.shape == (4,) and np.isnan(single.poles).all()
+    broken = y.copy()
+    broken[0, 5], broken[2, 7] = np.nan, np.inf  # refused at every entry point; still no crash
+    out = kernel(broken, 80, 4)
+    assert np.isnan(out.poles[[0, 2]]).all()
+    np.testing.assert_array_equal(out.poles[1], ref.poles[1])
 
 
 @pytest.mark.parametrize("columns", [80, 130])  # column-side and row-side Gram

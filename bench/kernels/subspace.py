@@ -107,16 +107,16 @@ def scale_free(sample_axes: int = 1):
     multiplied by a power of 4, which is exact in binary floating point, and its singular
     values are scaled back. When every signal lies inside that range the kernel runs on ``y``
     untouched, so results there are bit for bit those of the unwrapped kernel (each row's
-    result never depends on the other rows). An all-zero signal has no poles: NaN poles and
-    zero singular values. The wrapped kernel may return one :class:`PoleEstimate` or a dict
-    of them.
+    result never depends on the other rows). An all-zero signal, or one with a NaN or an
+    infinity, has no poles: NaN poles and zero singular values. The wrapped kernel may
+    return one :class:`PoleEstimate` or a dict of them.
     """
     def wrap(kernel):
         @functools.wraps(kernel)
         def scaled(y, columns, order, *args, **kwargs):
             y = np.asarray(y, dtype=float)
             peak = np.max(np.abs(y), axis=tuple(range(-sample_axes, 0)), initial=0.0)
-            live = peak > 0
+            live = np.isfinite(peak) & (peak > 0)
             inside = (peak >= _PEAK_RANGE[0]) & (peak <= _PEAK_RANGE[1])
             # rank-deficient data divide by zero on the way to NaN poles: counted, not warned
             with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
