@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy.linalg.blas import dsyrk as _dsyrk
 
 from .hankel import check_columns, hankel
 from .mstd import shift_matrix
@@ -46,16 +45,17 @@ EXTRA = 2
 KRYLOV = 3  # Krylov vectors added to a warm start for the one-column-larger problem
 BLOCK = 16  # signals per block: keeps the Gram matrices of a block in L2 cache (also when two
 #            workers share the machine: measured best of 8, 16, 32, 64)
-_STRUCTURED_FROM = 400  # Gram size above which the O(N m) structured sums win over dsyrk
+_STRUCTURED_FROM = 400  # Gram size above which the O(N m) structured sums win over GEMM
 
 
 def hankel_gram(y: np.ndarray, length: int, size: int) -> np.ndarray:
     """``M[b, i, j] = sum_{t < length} y[b, i + t] y[b, j + t]`` for ``i, j < size``.
 
     The Gram matrix ``Hs Hs^T`` of the ``size x length`` Hankel matrix ``Hs[i, t] = y[i + t]``.
-    Small sizes use one BLAS ``dsyrk`` per signal (numpy's batched matmul is slow for the
-    transposed operand); large ones use the Hankel structure, running sums of lagged products,
-    O(N * size) instead of O(length * size^2) per signal.
+    Small sizes copy the Hankel matrices out of a sliding-window view (a strided copy, not a
+    gather) and take one batched BLAS product, ``Hs Hs^T`` with ``Hs^T`` C-contiguous (numpy
+    passes it to GEMM as a transposed operand); large ones use the Hankel structure, running
+    sums of lagged products, O(N * size) instead of O(length * size^2) per signal.
 
     Parameters
     ----------
@@ -65,21 +65,17 @@ def hankel_gram(y: np.ndarray, length: int, size: int) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (B, size, size), symmetric
+    ndarray, shape (B, size, size)
+        Symmetric up to rounding (each entry is one BLAS dot product).
     """
     b, n = y.shape
     if length + size - 1 > n:
         raise ValueError(f"length={length} and size={size} need {length + size - 1} > {n} samples")
+    if size <= _STRUCTURED_FROM:
+        hs_t = np.ascontiguousarray(sliding_window_view(y, size, axis=1)[:, :length])  # [t, i]
+        return np.swapaxes(hs_t, 1, 2) @ hs_t
     out = np.empty((b, size, size))
     diag = np.arange(size)
-    if size <= _STRUCTURED_FROM:
-        # one gather lays every Hs out Fortran-ordered (as Hs^T, C-ordered), the layout
-        # dsyrk takes without a copy; then symmetrise the upper triangle it fills
-        hs_t = y[:, np.arange(length)[:, None] + np.arange(size)[None, :]]
-        for k in range(b):
-            out[k] = _dsyrk(1.0, hs_t[k].T)
-        out += np.swapaxes(np.triu(out, 1), -1, -2)
-        return out
     out[:] = 0.0
     for k in range(b):
         # lag-d running sums: M[i, i + d] = S_d[i + length] - S_d[i]
@@ -189,7 +185,8 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
         w, x, gx = (np.ascontiguousarray(w[:, :p]), np.ascontiguousarray(x[:, :, :p]),
                     np.ascontiguousarray(gx[:, :, :p]))
     for step in range(max_steps + 1):
-        res = np.linalg.norm(gx[:, :, :n] - x[:, :, :n] * w[:, None, :n], axis=1).max(axis=1)
+        d = gx[:, :, :n] - x[:, :, :n] * w[:, None, :n]
+        res = np.sqrt(np.einsum("bij,bij->bj", d, d).max(axis=1))  # largest Ritz residual
         gap = w[:, n - 1] - w[:, n] if p > n else w[:, n - 1]
         converged = (gap > 0) & (res <= tol * gap)
         upper = w[:, n] if p > n else 0.5 * w[:, n - 1]
