@@ -89,7 +89,11 @@ def versions() -> dict[str, str]:
 
 
 def git_state() -> dict[str, Any]:
-    """Commit and dirtiness of the checkout the run is made from (cwd), or nulls outside git."""
+    """Commit and dirtiness of the checkout the run is made from (cwd), or nulls outside git.
+
+    ``dirty`` means uncommitted changes to tracked files other than those under ``results/``:
+    regenerating the committed results (the tool's own outputs) does not make the code dirty.
+    """
     def git(*args: str) -> str | None:
         try:
             out = subprocess.run(["git", *args], capture_output=True, text=True, timeout=10)
@@ -100,7 +104,8 @@ def git_state() -> dict[str, Any]:
     commit = git("rev-parse", "HEAD")
     dirty = None
     if commit is not None:
-        status = git("status", "--porcelain", "--untracked-files=no")
+        status = git("status", "--porcelain", "--untracked-files=no", "--", ".",
+                     ":(top,exclude)results")
         dirty = bool(status) if status is not None else None
     return {"commit": commit, "dirty": dirty}
 

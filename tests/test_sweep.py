@@ -50,3 +50,4 @@ def test_results_independent_of_chunk_size_and_jobs(small_config):
         got = run_sweep(cfg, jobs=jobs)
         np.testing.assert_array_equal(got.damping, ref.damping)
         np.testing.assert_array_equal(got.frequency_hz, ref.frequency_hz)
+
