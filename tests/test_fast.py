@@ -11,7 +11,7 @@ from bench.sweep import paired_modes
 FIG1_COLUMNS = list(range(60, 141, 2))
 
 
-@pytest.mark.parametrize("structured_from", [10_000, 0])  # dsyrk path, then structured sums
+@pytest.mark.parametrize("structured_from", [10_000, 0])  # batched GEMM, then structured sums
 def test_hankel_gram_equals_explicit_product(rng, monkeypatch, structured_from):
     monkeypatch.setattr(fast_mod, "_STRUCTURED_FROM", structured_from)
     y = rng.standard_normal((4, 90))

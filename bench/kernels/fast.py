@@ -5,7 +5,8 @@ Why it is fast
 --------------
 Only the ``order`` leading singular directions are needed, and they are separated from the noise by
 a wide gap. Both methods are written in terms of one Gram matrix of the *smaller* side of the Hankel
-matrix, computed from the Hankel structure in O(N * m) instead of O(r * c * m):
+matrix (one batched GEMM for the sizes of the study; from the Hankel structure in O(N * m) instead of
+O(r * c * m) beyond m = 400, see :func:`hankel_gram`):
 
 * column side (``c + 1 <= r``): ``G = H^T H``, ``(c+1) x (c+1)``. ERA needs the leading eigenvectors
   ``Q`` of ``H1^T H1 = G[:c, :c]`` and ``H1^T H2 = G[:c, 1:]``; MSTD the leading eigenvectors of ``G``.

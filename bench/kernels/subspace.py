@@ -71,8 +71,9 @@ def per_matrix_or_nan(fn, a: np.ndarray, *more: np.ndarray) -> np.ndarray:
     fn : callable
         ``numpy.linalg.eigvals``, ``solve`` or ``inv``.
     a : ndarray, shape (..., n, n)
-    *more : ndarray, shape (..., ...)
-        Further per-matrix arguments (the right-hand side of ``solve``).
+    *more : ndarray
+        Further per-matrix arguments with the same leading shape as ``a`` (the right-hand
+        side of ``solve``).
     """
     a = np.asarray(a)
     lead = a.shape[:-2]
