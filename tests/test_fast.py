@@ -24,6 +24,36 @@ def test_hankel_gram_equals_explicit_product(rng, monkeypatch, structured_from):
         hankel_gram(y, 60, 40)
 
 
+def test_hankel_gram_into_given_arrays_is_the_same_product(rng, monkeypatch):
+    y = rng.standard_normal((3, 70))
+    for structured_from in (10_000, 0):
+        monkeypatch.setattr(fast_mod, "_STRUCTURED_FROM", structured_from)
+        out, work = np.full((3, 31, 31), np.nan), np.full((3, 40, 31), np.nan)
+        got = hankel_gram(y, 40, 31, out=out, work=work)
+        assert got is out
+        np.testing.assert_array_equal(got, hankel_gram(y, 40, 31))
+
+
+def test_top_eigh_overwriting_its_input_gives_identical_results(rng, monkeypatch):
+    # gaps from wide to narrow, so that the matrices converge at different steps and the
+    # in-place compaction of the stack is exercised
+    q, _ = np.linalg.qr(rng.standard_normal((8, 40, 40)))
+    lam = np.concatenate([[40.0, 30.0, 20.0, 10.0], np.linspace(2.0, 0.01, 36)])
+    scale = np.linspace(1.0, 4.5, 8)[:, None] ** np.r_[np.zeros(4), np.ones(36)][None, :]
+    g = (q * (lam * scale)[:, None, :]) @ np.swapaxes(q, -1, -2)
+    expect = top_eigh(g.copy(), 4)
+    steps = []
+    real_rr = fast_mod._rayleigh_ritz
+    def counting(ga, x):
+        steps.append(len(ga))
+        return real_rr(ga, x)
+    monkeypatch.setattr(fast_mod, "_rayleigh_ritz", counting)
+    got = top_eigh(g, 4, overwrite=True)
+    assert len(set(steps)) > 2  # the stack did shrink more than once
+    for a, b in zip(got, expect, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_top_eigh_matches_full_eigh(rng):
     # PSD matrices with 4 dominant eigenvalues above a noise floor, as the Hankel Grams have
     q, _ = np.linalg.qr(rng.standard_normal((10, 50, 50)))

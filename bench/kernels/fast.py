@@ -49,7 +49,8 @@ BLOCK = 16  # signals per block: keeps the Gram matrices of a block in L2 cache 
 _STRUCTURED_FROM = 400  # Gram size above which the O(N m) structured sums win over GEMM
 
 
-def hankel_gram(y: np.ndarray, length: int, size: int) -> np.ndarray:
+def hankel_gram(y: np.ndarray, length: int, size: int, out: np.ndarray | None = None,
+                work: np.ndarray | None = None) -> np.ndarray:
     """``M[b, i, j] = sum_{t < length} y[b, i + t] y[b, j + t]`` for ``i, j < size``.
 
     The Gram matrix ``Hs Hs^T`` of the ``size x length`` Hankel matrix ``Hs[i, t] = y[i + t]``.
@@ -63,6 +64,11 @@ def hankel_gram(y: np.ndarray, length: int, size: int) -> np.ndarray:
     y : ndarray, shape (B, N)
     length, size : int
         ``length + size - 1 <= N``.
+    out : ndarray, shape (B, size, size), optional
+        Where to write the result.
+    work : ndarray, shape (B, length, size), optional
+        Room for the Hankel copies of the small-size path (so that a caller running many
+        blocks allocates it once).
 
     Returns
     -------
@@ -72,10 +78,12 @@ def hankel_gram(y: np.ndarray, length: int, size: int) -> np.ndarray:
     b, n = y.shape
     if length + size - 1 > n:
         raise ValueError(f"length={length} and size={size} need {length + size - 1} > {n} samples")
+    if out is None:
+        out = np.empty((b, size, size))
     if size <= _STRUCTURED_FROM:
-        hs_t = np.ascontiguousarray(sliding_window_view(y, size, axis=1)[:, :length])  # [t, i]
-        return np.swapaxes(hs_t, 1, 2) @ hs_t
-    out = np.empty((b, size, size))
+        hs_t = np.empty((b, length, size)) if work is None else work  # [t, i]
+        np.copyto(hs_t, sliding_window_view(y, size, axis=1)[:, :length])
+        return np.matmul(np.swapaxes(hs_t, 1, 2), hs_t, out=out)
     diag = np.arange(size)
     out[:] = 0.0
     for k in range(b):
@@ -143,7 +151,8 @@ def _chebyshev(g, x, degree, upper):
 
 def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: float = TOL,
              max_steps: int = MAX_STEPS, degree: int = DEGREE,
-             extra: int = EXTRA) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+             extra: int = EXTRA,
+             overwrite: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Leading ``n`` eigenpairs of each symmetric positive semi-definite matrix in a stack.
 
     Parameters
@@ -154,6 +163,9 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
     start : ndarray, shape (B, m, k), optional
         Starting block; default ``g`` times a fixed block. A wider block (k > n + extra) is
         reduced by one Rayleigh–Ritz step to its ``n + extra`` leading Ritz vectors.
+    overwrite : bool
+        Let the iteration reuse ``g`` (C-contiguous) to hold the matrices still iterating, so
+        that no stack of matrices is copied; ``g``'s content is lost.
 
     Returns
     -------
@@ -203,9 +215,37 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
             break
         keep = ~done
         if not keep.all():
-            active, ga, w, x, upper = active[keep], ga[keep], w[keep], x[keep], upper[keep]
+            active, w, x, upper = active[keep], w[keep], x[keep], upper[keep]
+            ga = _compact(ga, keep) if overwrite else ga[keep]
         w, x, gx = _rayleigh_ritz(ga, _chebyshev(ga, x, degree, upper))
     return w_out, x_out, ok
+
+
+def _compact(g, keep):
+    """``g[keep]`` in place: the kept matrices moved to the front of ``g``, a view of them."""
+    for dst, src in enumerate(np.flatnonzero(keep)):
+        if dst != src:
+            g[dst] = g[src]
+    return g[:int(keep.sum())]
+
+
+class _Scratch:
+    """Arrays reused by the blocks of one call.
+
+    The large per-block arrays (Gram matrices, Hankel copies: about 1 MiB for 16 signals) would
+    otherwise be fresh allocations each block, which glibc serves from newly mapped, cache-cold
+    pages: that cost about 10 % of the run.
+    """
+
+    def __init__(self):
+        self._arrays: dict[str, np.ndarray] = {}
+
+    def get(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        size = int(np.prod(shape))
+        flat = self._arrays.get(name)
+        if flat is None or flat.size < size:
+            flat = self._arrays[name] = np.empty(size)
+        return flat[:size].reshape(shape)
 
 
 def _krylov(a, v, count):
@@ -217,26 +257,25 @@ def _krylov(a, v, count):
     return np.stack(cols, axis=2)
 
 
-def _updated_start(k1, block, h):
+def _updated_start(block, kry):
     """A start for the leading eigenvectors of ``K1 + h h^T`` from those of ``K1``.
 
     The new eigenvectors are ``(lambda - K1)^-1 h`` (secular equation); outside the converged
-    block ``K1`` is small beside ``lambda``, so a few Krylov vectors ``K1^j h`` capture them
-    up to a factor (noise / signal eigenvalue) per vector.
+    block ``K1`` is small beside ``lambda``, so a few Krylov vectors ``K1^j h``
+    (``kry = _krylov(K1, h, KRYLOV)``) capture them up to a factor (noise / signal eigenvalue)
+    per vector.
     """
-    return np.concatenate([block, _krylov(k1, h, KRYLOV)], axis=2)
+    return np.concatenate([block, kry], axis=2)
 
 
-def _bordered_start(g, block):
+def _bordered_start(block, kry):
     """A start for the leading eigenvectors of ``G`` from those of its leading block ``G1``.
 
     ``G = [[G1, g], [g^T, gamma]]``: the new eigenvectors are ``[x; xi]`` with
-    ``x = -xi (G1 - lambda)^-1 g``, spanned by the old block, Krylov vectors ``G1^j g`` and the
-    last coordinate.
+    ``x = -xi (G1 - lambda)^-1 g``, spanned by the old block, the Krylov vectors
+    ``kry = _krylov(G1, g, KRYLOV)`` and the last coordinate.
     """
     bsz, m1, _ = block.shape
-    g1 = np.ascontiguousarray(g[:, :m1, :m1])
-    kry = _krylov(g1, np.ascontiguousarray(g[:, :m1, m1]), KRYLOV)
     top = np.concatenate([block, kry], axis=2)
     last = np.zeros((bsz, 1, top.shape[2] + 1))
     last[:, 0, -1] = 1.0
@@ -283,7 +322,8 @@ def era_mstd(y: np.ndarray, columns: int, order: int,
     lead, n_samp = y.shape[:-1], y.shape[-1]
     check_columns(n_samp, columns, order)
     y2 = y.reshape(-1, n_samp)
-    blocks = [_era_mstd_block(y2[s:s + BLOCK], columns, order, methods)
+    scratch = _Scratch()
+    blocks = [_era_mstd_block(y2[s:s + BLOCK], columns, order, methods, scratch)
               for s in range(0, max(len(y2), 1), BLOCK)]
     return {m: PoleEstimate(np.concatenate([b[m].poles for b in blocks]).reshape(*lead, order),
                             np.concatenate([b[m].singular_values for b in blocks])
@@ -291,8 +331,8 @@ def era_mstd(y: np.ndarray, columns: int, order: int,
             for m in blocks[0]}
 
 
-def _era_mstd_block(y2: np.ndarray, columns: int, order: int,
-                    methods: tuple[str, ...]) -> dict[str, PoleEstimate]:
+def _era_mstd_block(y2: np.ndarray, columns: int, order: int, methods: tuple[str, ...],
+                    scratch: _Scratch) -> dict[str, PoleEstimate]:
     """One block of :func:`era_mstd` (shape (B, N) in, flat outputs)."""
     n_samp = y2.shape[-1]
     bsz, rows = y2.shape[0], n_samp - columns
@@ -305,46 +345,57 @@ def _era_mstd_block(y2: np.ndarray, columns: int, order: int,
     n = order
 
     if columns + 1 <= rows:  # column side: G = H^T H
-        g = hankel_gram(y2, rows, columns + 1)
+        m = columns + 1
+        g = hankel_gram(y2, rows, m, scratch.get("gram", (bsz, m, m)),
+                        scratch.get("hankel", (bsz, rows, m)))
         start = None
         if want_era:
-            wb, qb, ok = top_eigh(np.ascontiguousarray(g[:, :columns, :columns]), n)
+            g1 = scratch.get("lead", (bsz, columns, columns))
+            np.copyto(g1, g[:, :columns, :columns])
+            # before g1 is overwritten: the Krylov part of MSTD's start
+            kry = _krylov(g1, np.ascontiguousarray(g[:, :columns, columns]), KRYLOV) \
+                if want_mstd else None
+            wb, qb, ok = top_eigh(g1, n, overwrite=True)
             w, q = wb[:, :n], qb[:, :, :n]
             bad |= ~ok
-            m = g[:, :columns, 1:]
-            a = _tmul(q, m @ q) / w[:, :, None]
+            a = _tmul(q, g[:, :columns, 1:] @ q) / w[:, :, None]
             era_poles[:] = eigvals_or_nan(a)
             sv_era[:] = np.sqrt(np.maximum(w, 0.0))
-            start = _bordered_start(g, qb)
+            if want_mstd:
+                start = _bordered_start(qb, kry)
         if want_mstd:
-            wb, vb, ok = top_eigh(g, n, start)
+            wb, vb, ok = top_eigh(g, n, start, overwrite=True)
             w, v = wb[:, :n], vb[:, :, :n]
             bad |= ~ok
             mstd_poles[:] = eigvals_or_nan(shift_matrix(v))
             sv_mstd[:] = np.sqrt(np.maximum(w, 0.0))
     else:  # row side: K = Hr Hr^T with r + 1 rows and c columns
-        k = hankel_gram(y2, columns, rows + 1)
-        k1 = np.ascontiguousarray(k[:, :rows, :rows])  # batched matmul is slow on views
-        start = None
-        if want_era:
-            wb, pb, ok = top_eigh(k1, n)
-            w, p = wb[:, :n], pb[:, :, :n]
-            bad |= ~ok
-            nmat = k[:, 1:, :rows]
-            a = _tmul(p, nmat @ p) / w[:, None, :]
-            era_poles[:] = eigvals_or_nan(a)
-            sv_era[:] = np.sqrt(np.maximum(w, 0.0))
-            start = pb
+        k = hankel_gram(y2, columns, rows + 1, scratch.get("gram", (bsz, rows + 1, rows + 1)),
+                        scratch.get("hankel", (bsz, columns, rows + 1)))
+        k1 = scratch.get("lead", (bsz, rows, rows))  # batched matmul is slow on views
+        np.copyto(k1, k[:, :rows, :rows])
+        start = kh = kry = None
         if want_mstd:
             hl = y2[:, columns:columns + rows]  # last column of H: y[i + c]
-            kh = k1 + hl[:, :, None] * hl[:, None, :]
-            if start is not None:
-                start = _updated_start(k1, start, hl)
-            wb, ub, ok = top_eigh(kh, n, start)
+            kh = scratch.get("bordered", (bsz, rows, rows))
+            np.add(k1, hl[:, :, None] * hl[:, None, :], out=kh)
+            kry = _krylov(k1, hl, KRYLOV) if want_era else None  # before k1 is overwritten
+        if want_era:
+            wb, pb, ok = top_eigh(k1, n, overwrite=True)
+            w, p = wb[:, :n], pb[:, :, :n]
+            bad |= ~ok
+            a = _tmul(p, k[:, 1:, :rows] @ p) / w[:, None, :]
+            era_poles[:] = eigvals_or_nan(a)
+            sv_era[:] = np.sqrt(np.maximum(w, 0.0))
+            if want_mstd:
+                start = _updated_start(pb, kry)
+        if want_mstd:
+            wb, ub, ok = top_eigh(kh, n, start, overwrite=True)
             w, u = wb[:, :n], ub[:, :, :n]
             bad |= ~ok
             # H^T as a contiguous array: numpy's batched matmul is slow on strided views
-            ht = np.ascontiguousarray(np.swapaxes(hankel(y2, columns), -1, -2))
+            ht = scratch.get("hankel_t", (bsz, columns + 1, rows))
+            np.copyto(ht, np.swapaxes(hankel(y2, columns), -1, -2))
             v = (ht @ u) / np.sqrt(w)[:, None, :]
             mstd_poles[:] = eigvals_or_nan(shift_matrix(v))
             sv_mstd[:] = np.sqrt(np.maximum(w, 0.0))
