@@ -103,7 +103,9 @@ def test_fast_singular_values_are_the_leading_ones(rng):
                                    mstd_loop(y, c, 4).singular_values[:, :4], rtol=1e-11)
 
 
-def test_batched_equals_single_and_independent_of_batch(rng):
+@pytest.mark.parametrize("block", [4, fast_mod.BLOCK])  # 4: blocks of 4, 4, 1 share arrays
+def test_batched_equals_single_and_independent_of_batch(rng, monkeypatch, block):
+    monkeypatch.setattr(fast_mod, "BLOCK", block)
     sig = note_signal()
     y = sig.clean() + sig.noise_sigma(5.0) * rng.standard_normal((9, sig.samples))
     for c in (64, 100, 136):

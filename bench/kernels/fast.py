@@ -44,8 +44,8 @@ MAX_STEPS = 60
 DEGREE = 4  # per filter step: keeps the filtered block well conditioned (spread ~1e3)
 EXTRA = 2
 KRYLOV = 3  # Krylov vectors added to a warm start for the one-column-larger problem
-BLOCK = 16  # signals per block: keeps the Gram matrices of a block in L2 cache (also when two
-#            workers share the machine: measured best of 8, 16, 32, 64)
+BLOCK = 32  # signals per block: numpy's per-call cost on small stacks against the cache; with
+#            the arrays reused across blocks, measured best of 8, 16, 24, 32, 48, 64, 128
 _STRUCTURED_FROM = 400  # Gram size above which the O(N m) structured sums win over GEMM
 
 
