@@ -25,10 +25,9 @@ from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
-from joblib import Parallel, delayed
 
 from .config import Config
-from .sweep import run_sweep
+from .sweep import run_sweep, start_workers
 
 
 def _variant(config: Config, algorithm: str, realisations: int | None = None,
@@ -67,7 +66,7 @@ def _max_diff(a: np.ndarray, b: np.ndarray) -> tuple[float, int]:
 def warm_up(jobs: int) -> None:
     """Start the worker pool so its start-up is not charged to the first timed run."""
     if jobs > 1:
-        Parallel(n_jobs=jobs)(delayed(os.getpid)() for _ in range(2 * jobs))
+        start_workers(jobs)
 
 
 def throughput(config: Config, log: Callable[[str], None], repeats: int = 3) -> list[dict]:

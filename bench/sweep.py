@@ -11,6 +11,9 @@ No file I/O and no plotting here: a caller passes ``on_unit`` to store units as 
 
 from __future__ import annotations
 
+import os
+import signal
+import threading
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -106,6 +109,24 @@ def run_unit(config: Config, unit: WorkUnit) -> UnitResult:
 BACKENDS = ("loky", "dask")
 
 
+def start_workers(jobs: int) -> None:
+    """Start (or reuse) the pool of ``jobs`` local worker processes, ignoring SIGINT.
+
+    Ctrl-C goes to the whole process group: a worker caught in its start-up would print a
+    traceback, and workers that stop on their own race the parent's shutdown. Workers started
+    while the parent ignores SIGINT inherit that (an ignored signal stays ignored across exec),
+    so only the parent handles Ctrl-C and it stops the pool. A Ctrl-C during the start-up
+    itself (well under a second) is therefore not seen.
+    """
+    main = threading.current_thread() is threading.main_thread()  # only it may set handlers
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        Parallel(n_jobs=jobs)(delayed(os.getpid)() for _ in range(jobs))
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+
+
 def execute(
     config: Config,
     units: Iterable[WorkUnit],
@@ -140,6 +161,7 @@ def execute(
         for u in units:
             on_unit(run_unit(config, u))
         return
+    start_workers(jobs)
     # one unit per dispatch: units are coarse (0.1 s and up) and come costliest first, and
     # joblib's automatic batching would undo that order and leave one worker idle at the end
     parallel = Parallel(n_jobs=jobs, return_as="generator_unordered", batch_size=1)

@@ -177,6 +177,20 @@ def test_interrupted_run_resumes_to_identical_tables(uninterrupted, tmp_path, si
     assert manifest["status"] == "complete" and manifest["resumed_units"] >= 20
 
 
+def test_workers_ignore_sigint_and_the_parent_keeps_its_handler():
+    # in a fresh process, so that the pool is started by start_workers and not by another test
+    code = (
+        "import signal\n"
+        "from joblib import Parallel, delayed\n"
+        "from bench.sweep import start_workers\n"
+        "start_workers(2)\n"
+        "seen = Parallel(n_jobs=2)(delayed(signal.getsignal)(signal.SIGINT) for _ in range(8))\n"
+        "print(all(h == signal.SIG_IGN for h in seen), signal.getsignal(signal.SIGINT).__name__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["True", "default_int_handler"], out.stdout
+
+
 def test_another_study_into_the_same_directory_is_refused(uninterrupted, tmp_path):
     _, ref = uninterrupted
     out = tmp_path / "run"
