@@ -19,6 +19,11 @@ Poles from any orthonormal basis ``X`` of the leading subspace: ERA's ``A`` is s
 ``(X^T G1 X)^-1 X^T M X`` (``G1``, ``M`` the blocks above), and MSTD's ``B`` changes by a similarity
 under a change of basis of ``S2``, so the poles are those of the plain full-SVD computation.
 
+Each leading subspace comes from Chebyshev-filtered subspace iteration (degree ``DEGREE`` per step,
+bounded by the Ritz values of the last Rayleigh–Ritz step); a cold start takes two filter steps
+before its first test, a warm start (MSTD's, from ERA's block) one. Signals go in blocks of
+``BLOCK``, and the large arrays of a block are reused by the next.
+
 What is guaranteed
 ------------------
 Each matrix iterates until the Ritz residuals of its ``order`` leading pairs satisfy
@@ -198,8 +203,9 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
         w, x, gx = (np.ascontiguousarray(w[:, :p]), np.ascontiguousarray(x[:, :, :p]),
                     np.ascontiguousarray(gx[:, :, :p]))
     for step in range(max_steps + 1):
-        d = gx[:, :, :n] - x[:, :, :n] * w[:, None, :n]
-        res = np.sqrt(np.einsum("bij,bij->bj", d, d).max(axis=1))  # largest Ritz residual
+        d = x * w[:, None, :]  # all p columns: contiguous arrays make einsum 1.5x faster
+        np.subtract(gx, d, out=d)
+        res = np.sqrt(np.einsum("bij,bij->bj", d, d)[:, :n].max(axis=1))  # largest Ritz residual
         gap = w[:, n - 1] - w[:, n] if p > n else w[:, n - 1]
         converged = (gap > 0) & (res <= tol * gap)
         upper = w[:, n] if p > n else 0.5 * w[:, n - 1]
@@ -217,7 +223,13 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
         if not keep.all():
             active, w, x, upper = active[keep], w[keep], x[keep], upper[keep]
             ga = _compact(ga, keep) if overwrite else ga[keep]
-        w, x, gx = _rayleigh_ritz(ga, _chebyshev(ga, x, degree, upper))
+        y = _chebyshev(ga, x, degree, upper)
+        if step == 0 and start is None:
+            # a cold start is never converged after one filter step on the problems this is
+            # built for: filter twice (re-orthonormalised between, same bound) before the
+            # next Rayleigh-Ritz step and its test, which saves one of them
+            y = _chebyshev(ga, np.linalg.qr(y)[0], degree, upper)
+        w, x, gx = _rayleigh_ritz(ga, y)
     return w_out, x_out, ok
 
 
@@ -378,7 +390,8 @@ def _era_mstd_block(y2: np.ndarray, columns: int, order: int, methods: tuple[str
         if want_mstd:
             hl = y2[:, columns:columns + rows]  # last column of H: y[i + c]
             kh = scratch.get("bordered", (bsz, rows, rows))
-            np.add(k1, hl[:, :, None] * hl[:, None, :], out=kh)
+            np.multiply(hl[:, :, None], hl[:, None, :], out=kh)
+            kh += k1
             kry = _krylov(k1, hl, KRYLOV) if want_era else None  # before k1 is overwritten
         if want_era:
             wb, pb, ok = top_eigh(k1, n, overwrite=True)
