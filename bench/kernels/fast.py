@@ -225,9 +225,10 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
             ga = _compact(ga, keep) if overwrite else ga[keep]
         y = _chebyshev(ga, x, degree, upper)
         if step == 0 and start is None:
-            # a cold start is never converged after one filter step on the problems this is
-            # built for: filter twice (re-orthonormalised between, same bound) before the
-            # next Rayleigh-Ritz step and its test, which saves one of them
+            # on the Fig. 1 grid a cold start never meets the test after one filter step, so
+            # filter twice (re-orthonormalised between, same bound) before the next
+            # Rayleigh-Ritz step and its test, saving one of them (at very high SNR one step
+            # may suffice and the second is spent for nothing; the result is the same)
             y = _chebyshev(ga, np.linalg.qr(y)[0], degree, upper)
         w, x, gx = _rayleigh_ritz(ga, y)
     return w_out, x_out, ok
@@ -244,9 +245,9 @@ def _compact(g, keep):
 class _Scratch:
     """Arrays reused by the blocks of one call.
 
-    The large per-block arrays (Gram matrices, Hankel copies: about 1 MiB for 16 signals) would
-    otherwise be fresh allocations each block, which glibc serves from newly mapped, cache-cold
-    pages: that cost about 10 % of the run.
+    The large per-block arrays (Gram matrices, Hankel copies: up to 2.6 MiB each for a block of
+    32 signals) would otherwise be fresh allocations each block, which glibc serves from newly
+    mapped, cache-cold pages: that cost about 10 % of the run.
     """
 
     def __init__(self):
