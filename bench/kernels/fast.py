@@ -228,7 +228,7 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
             # on the Fig. 1 grid a cold start never meets the test after one filter step, so
             # filter twice (re-orthonormalised between, same bound) before the next
             # Rayleigh-Ritz step and its test, saving one of them (at very high SNR one step
-            # may suffice and the second is spent for nothing; the result is the same)
+            # may suffice and the second is spent for nothing; the same test still decides)
             y = _chebyshev(ga, np.linalg.qr(y)[0], degree, upper)
         w, x, gx = _rayleigh_ritz(ga, y)
     return w_out, x_out, ok
