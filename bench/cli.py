@@ -319,7 +319,8 @@ def perf(
     scaling: Annotated[bool, typer.Option(help="Also time against N and realisations.")] = True,
     out: Annotated[Path, typer.Option(help="Directory for perf.csv and perf.json.")] = Path(
         "results/perf"),
-    repeats: Annotated[int, typer.Option(min=1, help="Interleaved timing rounds (median).")] = 3,
+    repeats: Annotated[int | None, typer.Option(
+        min=1, help="Interleaved timing rounds (median) [default: 3, 1 with --quick].")] = None,
 ) -> None:
     """Benchmark the fast kernels against the plain loop (ratios measured in this one run).
 
@@ -345,7 +346,8 @@ def perf(
     def log(msg: str) -> None:
         typer.echo(msg, err=True)
 
-    rows = _perf.throughput(cfg, log, repeats=1 if quick else repeats)
+    rounds = repeats if repeats is not None else (1 if quick else 3)
+    rows = _perf.throughput(cfg, log, repeats=rounds)
     counts = (100, 1000) if quick else (1000, 100_000)
     rows += _perf.memory(cfg, counts, log)
     if scaling:
@@ -364,13 +366,15 @@ def perf(
     mem = table[table.section == "memory"]
     typer.echo(f"grid: {cfg.name}, {int(loop.estimates)} estimates; machine: "
                f"{_perf.machine()['cpu']}, {_perf.machine()['cores']} cores")
-    typer.echo(f"timing: median of {int(loop.repeats)} interleaved round(s)")
+    typer.echo(f"timing: median of {int(loop.repeats)} interleaved round(s); in brackets, each "
+               "round's own ratio: median (slowest to fastest round)")
     typer.echo(f"plain loop (1 process): {loop.estimates_per_second:10.0f} estimates/s")
     typer.echo(f"fast, 1 worker:         {f1.estimates_per_second:10.0f} estimates/s "
-               f"({f1.speedup_vs_loop:.1f}x the loop)")
+               f"({f1.speedup_vs_loop:.1f}x the loop [{_span(f1, 'round_speedup')}])")
     typer.echo(f"fast, 2 workers:        {f2.estimates_per_second:10.0f} estimates/s "
-               f"({f2.speedup_vs_loop:.1f}x the loop; {f2.seconds and f1.seconds / f2.seconds:.2f}x "
-               "one worker)")
+               f"({f2.speedup_vs_loop:.1f}x the loop [{_span(f2, 'round_speedup')}]; "
+               f"{f2.seconds and f1.seconds / f2.seconds:.2f}x one worker "
+               f"[{_span(f2, 'round_vs_one_worker', 2)}])")
     typer.echo(f"largest difference from the loop: damping {f2.max_abs_diff_damping:.1e}, "
                f"frequency {f2.max_abs_diff_frequency_hz:.1e} Hz; NaN-pattern differences "
                f"{int(f2.nan_pattern_differences)}")
@@ -378,6 +382,12 @@ def perf(
         typer.echo(f"peak memory, {r.realisations} realisations at one grid point: "
                    f"{r.peak_rss_mib:.0f} MiB")
     typer.echo(f"written: {out / 'perf.csv'}")
+
+
+def _span(row, name: str, digits: int = 1) -> str:
+    """``median (min-max)`` of a perf row's per-round ratio ``name``."""
+    return (f"{row[name + '_median']:.{digits}f} ({row[name + '_min']:.{digits}f}-"
+            f"{row[name + '_max']:.{digits}f})")
 
 
 def main() -> None:

@@ -25,6 +25,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
+from joblib import Parallel, delayed
 
 from .config import Config
 from .sweep import run_sweep, start_workers
@@ -63,24 +64,48 @@ def _max_diff(a: np.ndarray, b: np.ndarray) -> tuple[float, int]:
     return diff, int((np.isnan(a) != np.isnan(b)).sum())
 
 
-def warm_up(jobs: int) -> None:
-    """Start the worker pool so its start-up is not charged to the first timed run."""
-    if jobs > 1:
-        start_workers(jobs)
+def _warm_worker(config: Config) -> int:
+    """One tiny unit (imports, first allocations), then hold the worker for a moment so that
+    the next warm-up task goes to another worker."""
+    run_sweep(config, jobs=1)
+    time.sleep(0.2)
+    return os.getpid()
+
+
+def warm_up(config: Config, jobs: int) -> set[int]:
+    """Start the worker pool and run one tiny unit in each worker.
+
+    So that neither the pool's start-up nor a worker's first imports and allocations are
+    charged to the first timed run (the one-process variants run in a process that has
+    already done both).
+
+    Returns
+    -------
+    set of int
+        Process ids of the workers warmed (empty for one job).
+    """
+    if jobs <= 1:
+        return set()
+    start_workers(jobs)
+    tiny = _variant(config, "fast", realisations=1, columns=(config.sweep.columns[0],),
+                    snr=(config.sweep.snr_db[0],))
+    return set(Parallel(n_jobs=jobs)(delayed(_warm_worker)(tiny) for _ in range(jobs)))
 
 
 def throughput(config: Config, log: Callable[[str], None], repeats: int = 3) -> list[dict]:
     """Loop (1 process) versus fast (1 and 2 workers) on the config's grid.
 
-    The three variants are timed in turn, ``repeats`` rounds, and each reports the median
-    (with the fastest and slowest round): a shared machine's speed drifts by tens of percent
-    over minutes, and interleaving exposes every variant to the same drift.
+    The three variants are timed in turn, ``repeats`` rounds. A shared machine's speed drifts
+    by tens of percent over minutes, so besides each variant's median time (with its fastest
+    and slowest round) every round gives its own ratios, loop / fast and fast 1 worker /
+    fast 2 workers, from runs a few seconds apart: one ``rounds`` row per round and variant,
+    and the median and range of those ratios on the ``throughput`` rows.
     """
     n = _estimates(config)
     variants = [("loop", 1), ("fast", 1), ("fast", 2)]
     times: dict[tuple[str, int], list[float]] = {v: [] for v in variants}
     results = {}
-    warm_up(2)
+    warm_up(config, 2)
     for rnd in range(repeats):
         for alg, jobs in variants:
             log(f"round {rnd + 1}/{repeats}: {alg}, {jobs} worker(s), {n} estimates ...")
@@ -88,13 +113,21 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3) -> 
             times[(alg, jobs)].append(t)
             results[(alg, jobs)] = res
     ref = results[("loop", 1)]
-    rows = []
+    loop_t, one_t = np.array(times[("loop", 1)]), np.array(times[("fast", 1)])
+    rows, per_round = [], []
     for alg, jobs in variants:
         ts = np.array(times[(alg, jobs)])
+        ratio, scale = loop_t / ts, one_t / ts
         row = {"section": "throughput", "variant": alg, "jobs": jobs,
                "seconds": float(np.median(ts)), "seconds_min": float(ts.min()),
                "seconds_max": float(ts.max()), "repeats": repeats, "estimates": n,
-               "samples": config.signal.samples, "realisations": config.sweep.realisations}
+               "samples": config.signal.samples, "realisations": config.sweep.realisations,
+               "round_speedup_median": float(np.median(ratio)),
+               "round_speedup_min": float(ratio.min()), "round_speedup_max": float(ratio.max())}
+        if alg == "fast" and jobs > 1:
+            row.update(round_vs_one_worker_median=float(np.median(scale)),
+                       round_vs_one_worker_min=float(scale.min()),
+                       round_vs_one_worker_max=float(scale.max()))
         if alg != "loop":
             res = results[(alg, jobs)]
             dd, nan_d = _max_diff(res.damping, ref.damping)
@@ -102,7 +135,14 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3) -> 
             row.update(max_abs_diff_damping=dd, max_abs_diff_frequency_hz=df,
                        nan_pattern_differences=nan_d + nan_f)
         rows.append(row)
-    return rows
+        per_round += [{"section": "rounds", "variant": alg, "jobs": jobs, "round": k + 1,
+                       "seconds": float(ts[k]), "estimates": n,
+                       "samples": config.signal.samples,
+                       "realisations": config.sweep.realisations,
+                       "round_speedup": float(ratio[k]),
+                       "round_vs_one_worker": float(scale[k]) if alg == "fast" else np.nan}
+                      for k in range(repeats)]
+    return rows + per_round
 
 
 _MEMORY_SCRIPT = """
@@ -181,6 +221,7 @@ def table(rows: list[dict]) -> pd.DataFrame:
     df["estimates_per_second"] = df["estimates"] / df["seconds"]
     base = df[(df.section == "throughput") & (df.variant == "loop")]
     if len(base):
+        # the ratio of median times; per-round ratios are in round_speedup*
         df["speedup_vs_loop"] = np.where(df.section == "throughput",
                                          df["estimates_per_second"]
                                          / base["estimates_per_second"].iloc[0], np.nan)

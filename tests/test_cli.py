@@ -173,6 +173,16 @@ def test_dask_backend_on_a_local_cluster_gives_identical_tables(smoke_run, tmp_p
     assert json.loads((out / "manifest.json").read_text())["backend"] == "dask"
 
 
+def test_perf_warm_up_runs_a_unit_in_every_worker():
+    # in a fresh process: the warm-up must reach both workers, not one of them twice
+    code = ("from bench.config import load_config\n"
+            "from bench.perf import warm_up\n"
+            f"print(len(warm_up(load_config({str(SMOKE)!r}), 2)))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split()[-1] == "2"
+
+
 def test_dask_backend_needs_a_scheduler(tmp_path):
     res = runner.invoke(app, ["run", str(SMOKE), "--out", str(tmp_path / "x"), "--backend", "dask"])
     assert res.exit_code == 2 and "--scheduler" in res.output
@@ -182,12 +192,28 @@ def test_dask_backend_needs_a_scheduler(tmp_path):
 def test_perf_quick_measures_against_the_plain_loop(tmp_path):
     # no timing is asserted: the oracle is that the fast path agrees with the plain loop
     res = runner.invoke(app, ["perf", "--config", str(SMOKE), "--quick", "--no-scaling",
-                              "--out", str(tmp_path)])
+                              "--repeats", "3", "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
     perf = pd.read_csv(tmp_path / "perf.csv")
     thr = perf[perf.section == "throughput"]
     assert set(zip(thr.variant, thr.jobs, strict=True)) == {("loop", 1), ("fast", 1), ("fast", 2)}
     fast = thr[thr.variant == "fast"]
     assert (fast.max_abs_diff_damping < 1e-9).all() and (fast.nan_pattern_differences == 0).all()
+    # each round's ratios are that round's times divided, and the throughput rows summarise them
+    rounds = perf[perf.section == "rounds"].pivot(index="round", columns=["variant", "jobs"],
+                                                  values="seconds")
+    assert list(rounds.index) == [1, 2, 3]
+    for (alg, jobs), row in thr.set_index(["variant", "jobs"]).iterrows():
+        speedup = rounds[("loop", 1)] / rounds[(alg, jobs)]
+        assert row.seconds == pytest.approx(np.median(rounds[(alg, jobs)]), rel=1e-12)
+        assert row.round_speedup_median == pytest.approx(np.median(speedup), rel=1e-12)
+        assert row.round_speedup_min == pytest.approx(speedup.min(), rel=1e-12)
+        assert row.round_speedup_max == pytest.approx(speedup.max(), rel=1e-12)
+    two = thr[(thr.variant == "fast") & (thr.jobs == 2)].iloc[0]
+    assert two.round_vs_one_worker_median == pytest.approx(
+        np.median(rounds[("fast", 1)] / rounds[("fast", 2)]), rel=1e-12)
+    per_round = perf[(perf.section == "rounds") & (perf.variant == "fast") & (perf.jobs == 2)]
+    assert np.allclose(per_round.round_speedup.to_numpy(),
+                       (rounds[("loop", 1)] / rounds[("fast", 2)]).to_numpy(), rtol=1e-12)
     mem = perf[perf.section == "memory"]
     assert len(mem) == 2 and (mem.peak_rss_mib > 0).all()
