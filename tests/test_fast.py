@@ -142,3 +142,20 @@ def test_one_method_alone(rng):
     both = era_mstd(y, 90, 4)
     assert set(era_mstd(y, 90, 4, ("mstd",))) == {"mstd"}
     np.testing.assert_array_equal(era_mstd(y, 90, 4, ("era",))["era"].poles, both["era"].poles)
+
+
+def test_row_side_shift_is_shift_matrix_of_the_right_singular_vectors(rng):
+    # oracle: S2 = V from a full SVD of the r x (c+1) Hankel matrix, B by shift_matrix
+    from bench.kernels import hankel, shift_matrix
+
+    sig = note_signal()
+    y = sig.clean() + sig.noise_sigma(10.0) * rng.standard_normal((3, sig.samples))
+    columns, order = 120, 4  # r = N - c = 80 < c + 1: the row side
+    rows = y.shape[-1] - columns
+    h = hankel(y, columns)  # (B, r, c + 1)
+    u, s, vt = np.linalg.svd(h, full_matrices=False)
+    expect = shift_matrix(np.swapaxes(vt[:, :order], -1, -2))
+    k = hankel_gram(y, columns, rows + 1)
+    got = fast_mod._row_side_shift(k, y[:, columns:columns + rows], u[:, :, :order],
+                                   s[:, :order] ** 2)
+    np.testing.assert_allclose(got, expect, rtol=0, atol=1e-12)

@@ -18,7 +18,7 @@ from .subspace import PoleEstimate, leading_svd
 
 #: Bumped whenever a kernel change can alter results (even in the last digit): stored work of
 #: another kernel version is never mixed into a run (it is part of the study hash).
-KERNEL_VERSION = 3
+KERNEL_VERSION = 4
 
 #: Estimators by config name; each is ``f(y, columns, order) -> PoleEstimate``.
 ESTIMATORS = {"era": era, "mstd": mstd, "ls": ls, "kung": kung, "tls-esprit": tls_esprit,

@@ -12,8 +12,8 @@ O(r * c * m) beyond m = 400, see :func:`hankel_gram`):
   ``Q`` of ``H1^T H1 = G[:c, :c]`` and ``H1^T H2 = G[:c, 1:]``; MSTD the leading eigenvectors of ``G``.
 * row side (``r < c + 1``): ``K = Hr Hr^T``, ``(r+1) x (r+1)``, of the Hankel matrix ``Hr`` with
   ``r + 1`` rows and ``c`` columns. ERA needs the leading eigenvectors ``P`` of ``H1 H1^T = K[:r, :r]``
-  and ``H2 H1^T = K[1:, :r]``; MSTD those of ``H H^T = H1 H1^T + h_l h_l^T`` and then
-  ``S2 = H^T U S^-1``.
+  and ``H2 H1^T = K[1:, :r]``; MSTD those (``U``) of ``H H^T = H1 H1^T + h_l h_l^T``, and its ``B``
+  from ``S2 = H^T U S^-1`` through ``K[1:, :r]`` and ``h_l`` again, without forming ``S2``.
 
 Poles from any orthonormal basis ``X`` of the leading subspace: ERA's ``A`` is similar to
 ``(X^T G1 X)^-1 X^T M X`` (``G1``, ``M`` the blocks above), and MSTD's ``B`` changes by a similarity
@@ -40,8 +40,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from .hankel import check_columns, hankel
-from .mstd import shift_matrix
+from .hankel import check_columns
+from .mstd import shift_from_products, shift_matrix
 from .subspace import PoleEstimate, eigvals_or_nan, scale_free
 
 TOL = 1e-13
@@ -295,6 +295,21 @@ def _bordered_start(block, kry):
     return np.concatenate([np.concatenate([top, np.zeros((bsz, m1, 1))], axis=2), last], axis=1)
 
 
+def _row_side_shift(k, hl, u, w):
+    """MSTD's ``B`` (:func:`bench.kernels.shift_matrix`) from the row-side Gram matrix ``K``.
+
+    ``S2 = H^T U S^-1`` (``U``, ``S^2 = w``: the leading eigenpairs of ``H H^T``), so ``S2``
+    without its last / first row is ``H1^T U S^-1`` / ``H2^T U S^-1`` and
+    ``G2^T G1 = S^-1 U^T (H2 H1^T) U S^-1`` with ``H2 H1^T = K[1:, :r]``; its last row is
+    ``g_l = h_l^T U S^-1``. No product with ``H`` itself is needed.
+    """
+    rows = u.shape[1]
+    s_inv = 1.0 / np.sqrt(w)
+    g21 = _tmul(u, k[:, 1:, :rows] @ u) * s_inv[:, :, None] * s_inv[:, None, :]
+    gl = np.einsum("bi,bij->bj", hl, u) * s_inv
+    return shift_from_products(g21, gl)
+
+
 def _fallback(y, columns, order, bad, era_poles, mstd_poles, sv_era, sv_mstd):
     """Recompute unconverged rows by the plain full SVD."""
     from .era import era as era_plain
@@ -407,11 +422,7 @@ def _era_mstd_block(y2: np.ndarray, columns: int, order: int, methods: tuple[str
             wb, ub, ok = top_eigh(kh, n, start, overwrite=True)
             w, u = wb[:, :n], ub[:, :, :n]
             bad |= ~ok
-            # H^T as a contiguous array: numpy's batched matmul is slow on strided views
-            ht = scratch.get("hankel_t", (bsz, columns + 1, rows))
-            np.copyto(ht, np.swapaxes(hankel(y2, columns), -1, -2))
-            v = (ht @ u) / np.sqrt(w)[:, None, :]
-            mstd_poles[:] = eigvals_or_nan(shift_matrix(v))
+            mstd_poles[:] = eigvals_or_nan(_row_side_shift(k, hl, u, w))
             sv_mstd[:] = np.sqrt(np.maximum(w, 0.0))
     _fallback(y2, columns, order, bad, era_poles, mstd_poles, sv_era, sv_mstd)
     out = {}

@@ -26,10 +26,28 @@ def shift_matrix(s2: np.ndarray) -> np.ndarray:
     ndarray, shape (..., n, n)
     """
     g1, g2, gl = s2[..., :-1, :], s2[..., 1:, :], s2[..., -1, :]
-    n = s2.shape[-1]
+    return shift_from_products(np.swapaxes(g2, -1, -2) @ g1, gl)
+
+
+def shift_from_products(g21: np.ndarray, gl: np.ndarray) -> np.ndarray:
+    """:func:`shift_matrix`'s ``B`` from ``G2^T G1`` and the last row ``g_l`` of ``S2``.
+
+    Parameters
+    ----------
+    g21 : ndarray, shape (..., n, n)
+        ``G2^T G1``.
+    gl : ndarray, shape (..., n)
+        Last row of the orthonormal ``S2``.
+
+    Returns
+    -------
+    ndarray, shape (..., n, n)
+        ``G2^T G1 (I + g_l (1 - g_l^T g_l)^{-1} g_l^T)``.
+    """
+    n = gl.shape[-1]
     denom = 1.0 - np.einsum("...i,...i->...", gl, gl)
     bracket = np.eye(n) + gl[..., :, None] * gl[..., None, :] / denom[..., None, None]
-    return np.swapaxes(g2, -1, -2) @ g1 @ bracket
+    return g21 @ bracket
 
 
 @scale_free()
