@@ -28,7 +28,7 @@ import pandas as pd
 from joblib import Parallel, delayed
 
 from .config import Config
-from .sweep import run_sweep, start_workers
+from .sweep import plan, run_sweep, start_workers
 
 
 def _variant(config: Config, algorithm: str, realisations: int | None = None,
@@ -65,15 +65,15 @@ def _max_diff(a: np.ndarray, b: np.ndarray) -> tuple[float, int]:
 
 
 def _warm_worker(config: Config) -> int:
-    """One tiny unit (imports, first allocations), then hold the worker for a moment so that
-    the next warm-up task goes to another worker."""
+    """One unit (imports, first allocations), then hold the worker for a moment so that the
+    next warm-up task goes to another worker."""
     run_sweep(config, jobs=1)
     time.sleep(0.2)
     return os.getpid()
 
 
 def warm_up(config: Config, jobs: int) -> set[int]:
-    """Start the worker pool and run one tiny unit in each worker.
+    """Start the worker pool and run one work unit in each worker.
 
     So that neither the pool's start-up nor a worker's first imports and allocations are
     charged to the first timed run (the one-process variants run in a process that has
@@ -87,9 +87,12 @@ def warm_up(config: Config, jobs: int) -> set[int]:
     if jobs <= 1:
         return set()
     start_workers(jobs)
-    tiny = _variant(config, "fast", realisations=1, columns=(config.sweep.columns[0],),
-                    snr=(config.sweep.snr_db[0],))
-    return set(Parallel(n_jobs=jobs)(delayed(_warm_worker)(tiny) for _ in range(jobs)))
+    # one full-size unit, the costliest: its arrays are as large as any the timed runs make
+    # (glibc's allocator adapts its thresholds to them on first use)
+    first = plan(config)[0]
+    unit = _variant(config, "fast", realisations=first.stop - first.start,
+                    columns=(first.columns,))
+    return set(Parallel(n_jobs=jobs)(delayed(_warm_worker)(unit) for _ in range(jobs)))
 
 
 def throughput(config: Config, log: Callable[[str], None], repeats: int = 3) -> list[dict]:
