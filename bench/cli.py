@@ -347,7 +347,7 @@ def perf(
         typer.echo(msg, err=True)
 
     rounds = repeats if repeats is not None else (1 if quick else 3)
-    rows = _perf.throughput(cfg, log, repeats=rounds)
+    rows = _perf.throughput(cfg, log, repeats=rounds, min_seconds=0.0 if quick else 10.0)
     counts = (100, 1000) if quick else (1000, 100_000)
     rows += _perf.memory(cfg, counts, log)
     if scaling:
@@ -366,8 +366,9 @@ def perf(
     mem = table[table.section == "memory"]
     typer.echo(f"grid: {cfg.name}, {int(loop.estimates)} estimates; machine: "
                f"{_perf.machine()['cpu']}, {_perf.machine()['cores']} cores")
-    typer.echo(f"timing: median of {int(loop.repeats)} interleaved round(s); in brackets, each "
-               "round's own ratio: median (slowest to fastest round)")
+    typer.echo(f"timing: median of {int(loop.repeats)} interleaved round(s)"
+               + ("" if quick else ", each variant running the study for 10 s or more per round")
+               + "; in brackets, each round's own ratio: median (slowest to fastest round)")
     typer.echo(f"plain loop (1 process): {loop.estimates_per_second:10.0f} estimates/s")
     typer.echo(f"fast, 1 worker:         {f1.estimates_per_second:10.0f} estimates/s "
                f"({f1.speedup_vs_loop:.1f}x the loop [{_span(f1, 'round_speedup')}])")

@@ -57,6 +57,24 @@ def _timed(cfg: Config, jobs: int):
     return res, time.perf_counter() - t0
 
 
+def _sampled(cfg: Config, jobs: int, min_seconds: float,
+             clock: Callable[[], float] = time.perf_counter):
+    """The whole study run back to back until ``min_seconds`` have passed (at least once).
+
+    Returns the last run's result, the mean seconds per run and the number of runs. This
+    machine's speed swings by +-15 % from one second to the next; a sample of 10 s or more
+    averages those swings as the plain loop's single 30 s run does.
+    """
+    t0 = clock()
+    runs = 0
+    while True:
+        res = run_sweep(cfg, jobs=jobs)
+        runs += 1
+        elapsed = clock() - t0
+        if elapsed >= min_seconds:
+            return res, elapsed / runs, runs
+
+
 def _max_diff(a: np.ndarray, b: np.ndarray) -> tuple[float, int]:
     """Largest |a - b| where both are finite, and the count of differing NaN patterns."""
     both = ~np.isnan(a) & ~np.isnan(b)
@@ -95,25 +113,30 @@ def warm_up(config: Config, jobs: int) -> set[int]:
     return set(Parallel(n_jobs=jobs)(delayed(_warm_worker)(unit) for _ in range(jobs)))
 
 
-def throughput(config: Config, log: Callable[[str], None], repeats: int = 3) -> list[dict]:
+def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
+               min_seconds: float = 10.0) -> list[dict]:
     """Loop (1 process) versus fast (1 and 2 workers) on the config's grid.
 
-    The three variants are timed in turn, ``repeats`` rounds. A shared machine's speed drifts
-    by tens of percent over minutes, so besides each variant's median time (with its fastest
-    and slowest round) every round gives its own ratios, loop / fast and fast 1 worker /
-    fast 2 workers, from runs a few seconds apart: one ``rounds`` row per round and variant,
-    and the median and range of those ratios on the ``throughput`` rows.
+    The three variants are timed in turn, ``repeats`` rounds; in each round a variant runs
+    the whole study back to back for at least ``min_seconds`` (see :func:`_sampled`) and
+    its time is the mean per run. A shared machine's speed also drifts by tens of percent
+    over minutes, so besides each variant's median time (with its fastest and slowest round)
+    every round gives its own ratios, loop / fast and fast 1 worker / fast 2 workers: one
+    ``rounds`` row per round and variant, and the median and range of those ratios on the
+    ``throughput`` rows.
     """
     n = _estimates(config)
     variants = [("loop", 1), ("fast", 1), ("fast", 2)]
     times: dict[tuple[str, int], list[float]] = {v: [] for v in variants}
+    runs: dict[tuple[str, int], list[int]] = {v: [] for v in variants}
     results = {}
     warm_up(config, 2)
     for rnd in range(repeats):
         for alg, jobs in variants:
             log(f"round {rnd + 1}/{repeats}: {alg}, {jobs} worker(s), {n} estimates ...")
-            res, t = _timed(_variant(config, alg), jobs)
+            res, t, k = _sampled(_variant(config, alg), jobs, min_seconds)
             times[(alg, jobs)].append(t)
+            runs[(alg, jobs)].append(k)
             results[(alg, jobs)] = res
     ref = results[("loop", 1)]
     loop_t, one_t = np.array(times[("loop", 1)]), np.array(times[("fast", 1)])
@@ -139,7 +162,7 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3) -> 
                        nan_pattern_differences=nan_d + nan_f)
         rows.append(row)
         per_round += [{"section": "rounds", "variant": alg, "jobs": jobs, "round": k + 1,
-                       "seconds": float(ts[k]), "estimates": n,
+                       "seconds": float(ts[k]), "runs": runs[(alg, jobs)][k], "estimates": n,
                        "samples": config.signal.samples,
                        "realisations": config.sweep.realisations,
                        "round_speedup": float(ratio[k]),
