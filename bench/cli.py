@@ -362,7 +362,7 @@ def perf(
         {"machine": _perf.machine(), "config": str(config), "quick": quick}, indent=2) + "\n")
     thr = table[table.section == "throughput"].set_index(["variant", "jobs"])
     loop = thr.loc[("loop", 1)]
-    f1, f2 = thr.loc[("fast", 1)], thr.loc[("fast", 2)]
+    f1, f2, ind = thr.loc[("fast", 1)], thr.loc[("fast", 2)], thr.loc[("independent", 2)]
     mem = table[table.section == "memory"]
     typer.echo(f"grid: {cfg.name}, {int(loop.estimates)} estimates; machine: "
                f"{_perf.machine()['cpu']}, {_perf.machine()['cores']} cores")
@@ -374,8 +374,11 @@ def perf(
                f"({f1.speedup_vs_loop:.1f}x the loop [{_span(f1, 'round_speedup')}])")
     typer.echo(f"fast, 2 workers:        {f2.estimates_per_second:10.0f} estimates/s "
                f"({f2.speedup_vs_loop:.1f}x the loop [{_span(f2, 'round_speedup')}]; "
-               f"{f2.seconds and f1.seconds / f2.seconds:.2f}x one worker "
+               f"{_one_over(f1, f2):.2f}x one worker "
                f"[{_span(f2, 'round_vs_one_worker', 2)}])")
+    typer.echo(f"two independent one-worker processes at once: {_one_over(f1, ind):.2f}x one "
+               f"worker [{_span(ind, 'round_vs_one_worker', 2)}] (what the machine gives two "
+               "workers)")
     typer.echo(f"largest difference from the loop: damping {f2.max_abs_diff_damping:.1e}, "
                f"frequency {f2.max_abs_diff_frequency_hz:.1e} Hz; NaN-pattern differences "
                f"{int(f2.nan_pattern_differences)}")
@@ -383,6 +386,11 @@ def perf(
         typer.echo(f"peak memory, {r.realisations} realisations at one grid point: "
                    f"{r.peak_rss_mib:.0f} MiB")
     typer.echo(f"written: {out / 'perf.csv'}")
+
+
+def _one_over(one, other) -> float:
+    """Median one-worker time over another variant's median time."""
+    return one.seconds / other.seconds
 
 
 def _span(row, name: str, digits: int = 1) -> str:

@@ -113,6 +113,45 @@ def warm_up(config: Config, jobs: int) -> set[int]:
     return set(Parallel(n_jobs=jobs)(delayed(_warm_worker)(unit) for _ in range(jobs)))
 
 
+_INDEPENDENT_SCRIPT = """
+import json, sys, time
+from bench.config import parse_config
+from bench.sweep import run_sweep
+cfg, warm = (parse_config(json.loads(a)) for a in sys.argv[1:3])
+runs, start = int(sys.argv[3]), float(sys.argv[4])
+run_sweep(warm, jobs=1)
+time.sleep(max(0.0, start - time.time()))
+t0 = time.perf_counter()
+for _ in range(runs):
+    run_sweep(cfg, jobs=1)
+print((time.perf_counter() - t0) / runs)
+"""
+
+
+def _independent(cfg: Config, copies: int, runs: int) -> float:
+    """Seconds per study when ``copies`` independent one-process fast runs share the machine.
+
+    Each copy is its own Python process (no joblib, nothing shared), warms up on the
+    costliest unit, waits for a common start time and then runs the study ``runs`` times.
+    ``one-process time / this`` is the machine's capacity for ``copies`` simultaneous
+    workers, the ceiling for the speed-up of ``copies`` workers over one.
+    """
+    first = plan(cfg)[0]
+    warm = _variant(cfg, "fast", realisations=first.stop - first.start, columns=(first.columns,))
+    start = time.time() + 3.0  # after the imports and the warm-up unit
+    procs = [subprocess.Popen([sys.executable, "-c", _INDEPENDENT_SCRIPT,
+                               json.dumps(cfg.to_dict()), json.dumps(warm.to_dict()),
+                               str(runs), repr(start)],
+                              stdout=subprocess.PIPE, text=True) for _ in range(copies)]
+    per_run = []
+    for p in procs:
+        out, _ = p.communicate()
+        if p.returncode:
+            raise RuntimeError("an independent benchmark process failed")
+        per_run.append(float(out.split()[-1]))
+    return float(np.mean(per_run)) / copies
+
+
 def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
                min_seconds: float = 10.0) -> list[dict]:
     """Loop (1 process) versus fast (1 and 2 workers) on the config's grid.
@@ -123,10 +162,12 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
     over minutes, so besides each variant's median time (with its fastest and slowest round)
     every round gives its own ratios, loop / fast and fast 1 worker / fast 2 workers: one
     ``rounds`` row per round and variant, and the median and range of those ratios on the
-    ``throughput`` rows.
+    ``throughput`` rows. A fourth variant, ``independent`` (jobs 2), times two independent
+    one-process fast runs at once (:func:`_independent`): what this machine gives two
+    simultaneous workers at that moment, against which the two-worker scaling is read.
     """
     n = _estimates(config)
-    variants = [("loop", 1), ("fast", 1), ("fast", 2)]
+    variants = [("loop", 1), ("fast", 1), ("fast", 2), ("independent", 2)]
     times: dict[tuple[str, int], list[float]] = {v: [] for v in variants}
     runs: dict[tuple[str, int], list[int]] = {v: [] for v in variants}
     results = {}
@@ -134,10 +175,14 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
     for rnd in range(repeats):
         for alg, jobs in variants:
             log(f"round {rnd + 1}/{repeats}: {alg}, {jobs} worker(s), {n} estimates ...")
-            res, t, k = _sampled(_variant(config, alg), jobs, min_seconds)
+            if alg == "independent":  # as many runs per copy as the one-worker sample made
+                k = runs[("fast", 1)][-1]
+                t = _independent(_variant(config, "fast"), jobs, k)
+            else:
+                res, t, k = _sampled(_variant(config, alg), jobs, min_seconds)
+                results[(alg, jobs)] = res
             times[(alg, jobs)].append(t)
             runs[(alg, jobs)].append(k)
-            results[(alg, jobs)] = res
     ref = results[("loop", 1)]
     loop_t, one_t = np.array(times[("loop", 1)]), np.array(times[("fast", 1)])
     rows, per_round = [], []
@@ -150,11 +195,11 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
                "samples": config.signal.samples, "realisations": config.sweep.realisations,
                "round_speedup_median": float(np.median(ratio)),
                "round_speedup_min": float(ratio.min()), "round_speedup_max": float(ratio.max())}
-        if alg == "fast" and jobs > 1:
+        if alg != "loop" and jobs > 1:
             row.update(round_vs_one_worker_median=float(np.median(scale)),
                        round_vs_one_worker_min=float(scale.min()),
                        round_vs_one_worker_max=float(scale.max()))
-        if alg != "loop":
+        if alg == "fast":
             res = results[(alg, jobs)]
             dd, nan_d = _max_diff(res.damping, ref.damping)
             df, nan_f = _max_diff(res.frequency_hz, ref.frequency_hz)
@@ -166,7 +211,7 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
                        "samples": config.signal.samples,
                        "realisations": config.sweep.realisations,
                        "round_speedup": float(ratio[k]),
-                       "round_vs_one_worker": float(scale[k]) if alg == "fast" else np.nan}
+                       "round_vs_one_worker": float(scale[k]) if alg != "loop" else np.nan}
                       for k in range(repeats)]
     return rows + per_round
 

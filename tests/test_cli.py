@@ -196,7 +196,8 @@ def test_perf_quick_measures_against_the_plain_loop(tmp_path):
     assert res.exit_code == 0, res.output
     perf = pd.read_csv(tmp_path / "perf.csv")
     thr = perf[perf.section == "throughput"]
-    assert set(zip(thr.variant, thr.jobs, strict=True)) == {("loop", 1), ("fast", 1), ("fast", 2)}
+    assert set(zip(thr.variant, thr.jobs, strict=True)) == {("loop", 1), ("fast", 1), ("fast", 2),
+                                                            ("independent", 2)}
     fast = thr[thr.variant == "fast"]
     assert (fast.max_abs_diff_damping < 1e-9).all() and (fast.nan_pattern_differences == 0).all()
     # each round's ratios are that round's times divided, and the throughput rows summarise them
@@ -209,9 +210,10 @@ def test_perf_quick_measures_against_the_plain_loop(tmp_path):
         assert row.round_speedup_median == pytest.approx(np.median(speedup), rel=1e-12)
         assert row.round_speedup_min == pytest.approx(speedup.min(), rel=1e-12)
         assert row.round_speedup_max == pytest.approx(speedup.max(), rel=1e-12)
-    two = thr[(thr.variant == "fast") & (thr.jobs == 2)].iloc[0]
-    assert two.round_vs_one_worker_median == pytest.approx(
-        np.median(rounds[("fast", 1)] / rounds[("fast", 2)]), rel=1e-12)
+    for alg in ("fast", "independent"):  # two workers, and two independent processes
+        two = thr[(thr.variant == alg) & (thr.jobs == 2)].iloc[0]
+        assert two.round_vs_one_worker_median == pytest.approx(
+            np.median(rounds[("fast", 1)] / rounds[(alg, 2)]), rel=1e-12)
     per_round = perf[(perf.section == "rounds") & (perf.variant == "fast") & (perf.jobs == 2)]
     assert np.allclose(per_round.round_speedup.to_numpy(),
                        (rounds[("loop", 1)] / rounds[("fast", 2)]).to_numpy(), rtol=1e-12)
