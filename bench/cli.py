@@ -325,7 +325,9 @@ def perf(
     """Benchmark the fast kernels against the plain loop (ratios measured in this one run).
 
     Writes perf.csv (tidy: section, variant, jobs, seconds, estimates per second, speed-up
-    against the loop, peak memory, largest difference from the loop) and perf.json (machine).
+    against the loop, each round's own ratios, peak memory, largest difference from the loop;
+    the "independent" variant is two one-process runs at once, the machine's two-core capacity)
+    and perf.json (machine).
     Never fails on a time: exit 0 unless the inputs are bad.
     """
     import dataclasses

@@ -4,7 +4,9 @@ Every figure is measured in the same process run, on the same grid and the same 
 
 * throughput: the study's grid by the plain loop (one full ``numpy.linalg.svd`` per realisation
   and method, one process), and by the fast kernels on 1 and on 2 workers; estimates per second,
-  speed-up against the loop, and the largest difference from the loop's estimates;
+  speed-up against the loop (per round, too), and the largest difference from the loop's
+  estimates; and a control, two independent one-process fast runs at once, for what the machine
+  gives two simultaneous workers;
 * memory: peak resident memory of a one-grid-point run at two realisation counts, each in a
   fresh subprocess (the run keeps only its per-realisation results, so memory should stay flat);
 * scaling: time per estimate against the record length N (c = N / 2) and against realisations.
