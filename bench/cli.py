@@ -334,7 +334,7 @@ def perf(
     import json
 
     from . import perf as _perf
-    from .store import atomic_text, write_csv
+    from .store import atomic_text, git_state, versions, write_csv
 
     try:
         cfg = load_config(config)
@@ -361,7 +361,9 @@ def perf(
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "perf.csv", table)
     atomic_text(out / "perf.json", json.dumps(
-        {"machine": _perf.machine(), "config": str(config), "quick": quick}, indent=2) + "\n")
+        {"machine": _perf.machine(), "config": str(config), "quick": quick, "repeats": rounds,
+         "command": shlex.join(["mstd-bench", *sys.argv[1:]]), "versions": versions(),
+         "git": git_state()}, indent=2) + "\n")
     thr = table[table.section == "throughput"].set_index(["variant", "jobs"])
     loop = thr.loc[("loop", 1)]
     f1, f2, ind = thr.loc[("fast", 1)], thr.loc[("fast", 2)], thr.loc[("independent", 2)]

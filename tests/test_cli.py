@@ -219,3 +219,6 @@ def test_perf_quick_measures_against_the_plain_loop(tmp_path):
                        (rounds[("loop", 1)] / rounds[("fast", 2)]).to_numpy(), rtol=1e-12)
     mem = perf[perf.section == "memory"]
     assert len(mem) == 2 and (mem.peak_rss_mib > 0).all()
+    meta = json.loads((tmp_path / "perf.json").read_text())  # provenance beside the table
+    assert meta["versions"]["numpy"] == np.__version__ and meta["repeats"] == 3
+    assert meta["command"].startswith("mstd-bench perf") and set(meta["git"]) == {"commit", "dirty"}
