@@ -362,7 +362,10 @@ def perf(
     write_csv(out / "perf.csv", table)
     atomic_text(out / "perf.json", json.dumps(
         {"machine": _perf.machine(), "config": str(config), "quick": quick, "repeats": rounds,
-         "command": shlex.join(["mstd-bench", *sys.argv[1:]]), "versions": versions(),
+         "command": shlex.join(  # the options in effect (argv is not this command's in tests)
+             ["mstd-bench", "perf", "--config", str(config), "--out", str(out), "--repeats",
+              str(rounds)] + (["--quick"] if quick else []) + ([] if scaling else ["--no-scaling"])),
+         "versions": versions(),
          "git": git_state()}, indent=2) + "\n")
     thr = table[table.section == "throughput"].set_index(["variant", "jobs"])
     loop = thr.loc[("loop", 1)]

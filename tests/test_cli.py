@@ -221,5 +221,6 @@ def test_perf_quick_measures_against_the_plain_loop(tmp_path):
     assert len(mem) == 2 and (mem.peak_rss_mib > 0).all()
     meta = json.loads((tmp_path / "perf.json").read_text())  # provenance beside the table
     assert meta["versions"]["numpy"] == np.__version__ and meta["repeats"] == 3
-    assert meta["command"].startswith("mstd-bench ")  # the real argv (pytest's, here)
+    assert meta["command"] == (f"mstd-bench perf --config {SMOKE} --out {tmp_path} --repeats 3 "
+                               "--quick --no-scaling")
     assert set(meta["git"]) == {"commit", "dirty"}
