@@ -85,8 +85,10 @@ def _max_diff(a: np.ndarray, b: np.ndarray) -> tuple[float, int]:
 
 
 def _warm_worker(config: Config) -> int:
-    """One unit (imports, first allocations), then hold the worker for a moment so that the
-    next warm-up task goes to another worker."""
+    """Run one unit (imports, first allocations) and hold the worker for a moment.
+
+    Holding it sends the next warm-up task to another worker.
+    """
     run_sweep(config, jobs=1)
     time.sleep(0.2)
     return os.getpid()
@@ -158,7 +160,7 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
                min_seconds: float = 10.0) -> list[dict]:
     """Loop (1 process) versus fast (1 and 2 workers) on the config's grid.
 
-    The three variants are timed in turn, ``repeats`` rounds; in each round a variant runs
+    The variants are timed in turn, ``repeats`` rounds; in each round a variant runs
     the whole study back to back for at least ``min_seconds`` (see :func:`_sampled`) and
     its time is the mean per run. A shared machine's speed also drifts by tens of percent
     over minutes, so besides each variant's median time (with its fastest and slowest round)
