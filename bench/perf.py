@@ -53,12 +53,6 @@ def _estimates(cfg: Config) -> int:
             * cfg.sweep.realisations)
 
 
-def _timed(cfg: Config, jobs: int):
-    t0 = time.perf_counter()
-    res = run_sweep(cfg, jobs=jobs)
-    return res, time.perf_counter() - t0
-
-
 def _sampled(cfg: Config, jobs: int, min_seconds: float,
              clock: Callable[[], float] = time.perf_counter):
     """The whole study run back to back until ``min_seconds`` have passed (at least once).
@@ -75,6 +69,17 @@ def _sampled(cfg: Config, jobs: int, min_seconds: float,
         elapsed = clock() - t0
         if elapsed >= min_seconds:
             return res, elapsed / runs, runs
+
+
+def _costliest_unit(config: Config) -> Config:
+    """The study cut to its costliest work unit (fast): one column count, one chunk, every SNR.
+
+    Its arrays are as large as any a run of the study makes, so running it warms a process
+    up (imports, and glibc's allocator adapting its thresholds to them on first use).
+    """
+    first = plan(config)[0]
+    return _variant(config, "fast", realisations=first.stop - first.start,
+                    columns=(first.columns,))
 
 
 def _max_diff(a: np.ndarray, b: np.ndarray) -> tuple[float, int]:
@@ -109,11 +114,7 @@ def warm_up(config: Config, jobs: int) -> set[int]:
     if jobs <= 1:
         return set()
     start_workers(jobs)
-    # one full-size unit, the costliest: its arrays are as large as any the timed runs make
-    # (glibc's allocator adapts its thresholds to them on first use)
-    first = plan(config)[0]
-    unit = _variant(config, "fast", realisations=first.stop - first.start,
-                    columns=(first.columns,))
+    unit = _costliest_unit(config)
     return set(Parallel(n_jobs=jobs)(delayed(_warm_worker)(unit) for _ in range(jobs)))
 
 
@@ -140,8 +141,7 @@ def _independent(cfg: Config, copies: int, runs: int) -> float:
     ``one-process time / this`` is the machine's capacity for ``copies`` simultaneous
     workers, the ceiling for the speed-up of ``copies`` workers over one.
     """
-    first = plan(cfg)[0]
-    warm = _variant(cfg, "fast", realisations=first.stop - first.start, columns=(first.columns,))
+    warm = _costliest_unit(cfg)
     start = time.time() + 3.0  # after the imports and the warm-up unit
     procs = [subprocess.Popen([sys.executable, "-c", _INDEPENDENT_SCRIPT,
                                json.dumps(cfg.to_dict()), json.dumps(warm.to_dict()),
@@ -260,7 +260,7 @@ def scaling(config: Config, samples: tuple[int, ...], realisations: tuple[int, .
             cfg = _variant(config, alg, realisations=min(config.sweep.realisations, 10),
                            columns=(n // 2,), snr=snr, samples=n)
             log(f"scaling: N={n} {alg} ...")
-            _, t = _timed(cfg, 1)
+            _, t, _ = _sampled(cfg, 1, 0.0)  # one run
             rows.append({"section": "scaling_samples", "variant": alg, "jobs": 1, "seconds": t,
                          "estimates": _estimates(cfg), "samples": n,
                          "realisations": cfg.sweep.realisations, "columns": n // 2})
@@ -268,7 +268,7 @@ def scaling(config: Config, samples: tuple[int, ...], realisations: tuple[int, .
         cfg = _variant(config, "fast", realisations=r, columns=(config.sweep.columns[0],),
                        snr=snr)
         log(f"scaling: {r} realisations ...")
-        _, t = _timed(cfg, 1)
+        _, t, _ = _sampled(cfg, 1, 0.0)  # one run
         rows.append({"section": "scaling_realisations", "variant": "fast", "jobs": 1,
                      "seconds": t, "estimates": _estimates(cfg),
                      "samples": cfg.signal.samples, "realisations": r,
