@@ -19,7 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from .errors import UserError
+from .files import CONFIG_LIMIT, ReadError, read_bounded
 from .kernels import KERNEL_VERSION
+from .kernels.hankel import column_range, column_rule
 from .signals import Mode, SignalModel
 
 #: Version of the stored per-realisation work and tables; part of the config hash, so work
@@ -36,7 +39,7 @@ DEFAULT_CHUNK = 250
 MAX_RESULT_BYTES = 8 * 2**30
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError, ValueError):
     """A config field or option has a bad value. ``str()`` is the one-line user message."""
 
     def __init__(self, field: str, value: Any, rule: str, source: str | None = None):
@@ -203,8 +206,16 @@ def _modes(raw: Any, unit: str, dt: float, source: str | None,
     return tuple(modes)
 
 
-def _columns(raw: Any, source: str | None) -> tuple[int, ...]:
+def _columns(raw: Any, samples: int, order: int, outputs: int, inputs: int,
+             source: str | None) -> tuple[int, ...]:
+    """The column counts, each checked against :func:`column_range` before any is listed."""
     field = "sweep.columns"
+    lo, hi = column_range(samples, order, outputs, inputs)
+
+    def check(c: int, name: str) -> None:
+        if not lo <= c <= hi:
+            raise ConfigError(name, c, column_rule(samples, c, order, outputs, inputs), source)
+
     if isinstance(raw, dict):
         _unknown(raw, ("start", "stop", "step"), field + ".", source)
         start = _int(_required(raw, "start", field + ".", source), field + ".start", source, 1)
@@ -212,10 +223,15 @@ def _columns(raw: Any, source: str | None) -> tuple[int, ...]:
         step = _int(raw.get("step", 1), field + ".step", source, 1)
         if stop < start:
             raise ConfigError(field + ".stop", stop, f"must be >= start = {start}", source)
+        check(start, field + ".start")
+        last = start + (stop - start) // step * step  # arithmetic: nothing is listed yet
+        check(last, field + ".stop" if last == stop else field)
         return tuple(range(start, stop + 1, step))
     if isinstance(raw, list) and raw:
         cols = tuple(_int(v, f"{field}[{i}]", source, 1) for i, v in enumerate(raw))
         _no_duplicates(cols, field, source)
+        for c in cols:
+            check(c, field)
         return cols
     raise ConfigError(field, raw, "must be {start, stop, step} or a non-empty list", source)
 
@@ -223,7 +239,7 @@ def _columns(raw: Any, source: str | None) -> tuple[int, ...]:
 def _check_power(signal: SignalModel, source: str | None) -> None:
     """The SNR is relative to the noise-free signal's mean square: it must be a normal float."""
     with np.errstate(over="ignore", under="ignore", invalid="ignore"):
-        power = np.mean(signal.clean() ** 2, axis=0)
+        power = signal.mean_square()
     bad = ~((power >= np.finfo(float).tiny) & (power < np.inf))
     if np.any(bad):
         where = "" if np.ndim(power) == 0 else f" in channel {tuple(int(i) for i in np.argwhere(bad)[0])}"
@@ -236,21 +252,14 @@ def _check_power(signal: SignalModel, source: str | None) -> None:
             source)
 
 
-def parse_config(doc: dict, source: str | None = None) -> Config:
-    """Validate a config document (as read from TOML) and build a :class:`Config`.
-
-    Raises
-    ------
-    ConfigError
-        On the first bad field, naming it, its value and the rule.
-    """
-    if not isinstance(doc, dict):
-        raise ConfigError("<document>", doc, "must be a table", source)
-    _unknown(doc, ("name", "signal", "sweep", "estimate", "run"), "", source)
+def _name(doc: dict, source: str | None) -> str:
     name = _required(doc, "name", "", source)
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name):
         raise ConfigError("name", name, "must be letters, digits, '.', '_' or '-'", source)
+    return name
 
+
+def _signal(doc: dict, source: str | None) -> SignalModel:
     sig = _table(doc, "signal", source)
     _unknown(sig, ("samples", "dt", "frequency_unit", "modes", "outputs", "inputs"), "signal.",
              source)
@@ -264,24 +273,23 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
     if unit not in FREQUENCY_UNITS:
         raise ConfigError("signal.frequency_unit", unit, 'must be "rad/s" or "Hz"', source)
     modes = _modes(_required(sig, "modes", "signal.", source), unit, dt, source, outputs, inputs)
-    signal = SignalModel(modes, dt, samples, unit, outputs, inputs)
+    return SignalModel(modes, dt, samples, unit, outputs, inputs)
 
-    sw = _table(doc, "sweep", source)
-    _unknown(sw, ("columns", "snr_db", "realisations", "seed"), "sweep.", source)
-    columns = _columns(_required(sw, "columns", "sweep.", source), source)
-    snr_raw = _required(sw, "snr_db", "sweep.", source)
-    if isinstance(snr_raw, int | float) and not isinstance(snr_raw, bool):
-        snr_raw = [snr_raw]
-    if not isinstance(snr_raw, list) or not snr_raw:
-        raise ConfigError("sweep.snr_db", snr_raw, "must be a non-empty list of numbers", source)
-    snr = tuple(_float(v, f"sweep.snr_db[{i}]", source) for i, v in enumerate(snr_raw))
+
+def _snr(raw: Any, source: str | None) -> tuple[float, ...]:
+    if isinstance(raw, int | float) and not isinstance(raw, bool):
+        raw = [raw]
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError("sweep.snr_db", raw, "must be a non-empty list of numbers", source)
+    snr = tuple(_float(v, f"sweep.snr_db[{i}]", source) for i, v in enumerate(raw))
     for i, v in enumerate(snr):
         if not -100.0 <= v <= 200.0:
             raise ConfigError(f"sweep.snr_db[{i}]", v, "must be within -100 .. 200 dB", source)
     _no_duplicates(snr, "sweep.snr_db", source)
-    reals = _int(_required(sw, "realisations", "sweep.", source), "sweep.realisations", source, 1)
-    seed = _int(_required(sw, "seed", "sweep.", source), "sweep.seed", source, 0)
+    return snr
 
+
+def _estimate(doc: dict, signal: SignalModel, source: str | None) -> Estimate:
     est = _table(doc, "estimate", source, required=False)
     _unknown(est, ("methods", "order", "algorithm", "reference"), "estimate.", source)
     methods_raw = est.get("methods", ["era", "mstd"])
@@ -296,7 +304,9 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
             raise ConfigError(f"estimate.methods[{i}]", m, rule, source)
     methods = tuple(methods_raw)
     _no_duplicates(methods, "estimate.methods", source)
-    order = _int(est.get("order", 2 * len(modes)), "estimate.order", source, 2)
+    order = _int(est.get("order", 2 * len(signal.modes)), "estimate.order", source, 2)
+    if order % 2:
+        raise ConfigError("estimate.order", order, "must be even (complex-conjugate pairs)", source)
     reference = est.get("reference", "mstd" if "mstd" in methods else methods[0])
     if reference not in methods:
         raise ConfigError("estimate.reference", reference,
@@ -305,53 +315,79 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
     if algorithm not in ALGORITHMS:
         raise ConfigError("estimate.algorithm", algorithm,
                           f"must be one of {', '.join(ALGORITHMS)}", source)
-    if order % 2:
-        raise ConfigError("estimate.order", order, "must be even (complex-conjugate pairs)", source)
     if signal.is_mimo:
         for i, m in enumerate(methods):
             if m not in ("era", "mstd"):
                 raise ConfigError(f"estimate.methods[{i}]", m,
                                   "MIMO studies support era and mstd only", source)
-    for c in columns:
-        rows = samples - c
-        if signal.is_mimo:
-            if rows < 1 or rows * outputs < order or c * inputs < order:
-                raise ConfigError(
-                    "sweep.columns", c,
-                    f"leaves H1 {rows * outputs} x {c * inputs} for samples={samples}, "
-                    f"{outputs} outputs, {inputs} inputs; both sides must be >= order={order}",
-                    source)
-        elif min(rows, c) < order:
-            raise ConfigError(
-                "sweep.columns", c,
-                f"leaves H1 {rows} x {c} for samples={samples}; both sides must be >= "
-                f"order={order}",
-                source,
-            )
+    return Estimate(methods, order, algorithm, reference)
 
-    # every per-realisation estimate is kept in memory (damping and frequency, 8 bytes each)
-    need = 16 * reals * len(columns) * len(snr) * len(methods) * len(modes)
-    need = max(need, 8 * reals * samples * outputs * inputs)
-    if need > MAX_RESULT_BYTES:
-        raise ConfigError(
-            "sweep.realisations", reals,
-            f"the per-realisation results would need {need / 2**30:.1f} GiB of memory (limit "
-            f"{MAX_RESULT_BYTES / 2**30:.0f} GiB): use fewer realisations or a smaller grid, "
-            "or split the study by seed", source)
-    _check_power(signal, source)  # after the memory rule: it evaluates the whole record
 
+def _sweep(doc: dict, signal: SignalModel, order: int, source: str | None) -> Sweep:
+    sw = _table(doc, "sweep", source)
+    _unknown(sw, ("columns", "snr_db", "realisations", "seed"), "sweep.", source)
+    columns = _columns(_required(sw, "columns", "sweep.", source), signal.samples, order,
+                       signal.outputs, signal.inputs, source)
+    snr = _snr(_required(sw, "snr_db", "sweep.", source), source)
+    reals = _int(_required(sw, "realisations", "sweep.", source), "sweep.realisations", source, 1)
+    seed = _int(_required(sw, "seed", "sweep.", source), "sweep.seed", source, 0)
+    return Sweep(columns, snr, reals, seed)
+
+
+def _run(doc: dict, source: str | None) -> Run:
     run = _table(doc, "run", source, required=False)
     _unknown(run, ("jobs", "chunk"), "run.", source)
     jobs = _int(run.get("jobs", 2), "run.jobs", source, 1)
     chunk = _int(run.get("chunk", DEFAULT_CHUNK), "run.chunk", source, 1)
+    return Run(jobs, chunk)
 
-    return Config(
-        name=name,
-        signal=signal,
-        sweep=Sweep(columns, snr, reals, seed),
-        estimate=Estimate(methods, order, algorithm, reference),
-        run=Run(jobs, chunk),
-    )
+
+def _check_size(signal: SignalModel, sweep: Sweep, estimate: Estimate,
+                source: str | None) -> None:
+    """Sizes that no machine could hold, refused by arithmetic before anything is allocated."""
+    ch = signal.outputs * signal.inputs
+    # one realisation's records at every SNR, with their noise: the smallest possible unit
+    record = 16 * len(sweep.snr_db) * signal.samples * ch
+    if record > MAX_RESULT_BYTES:
+        raise ConfigError(
+            "signal.samples", signal.samples,
+            f"one realisation's records ({len(sweep.snr_db)} SNRs x {ch} channel(s)) would need "
+            f"{record / 2**30:.1f} GiB of memory (limit {MAX_RESULT_BYTES / 2**30:.0f} GiB)",
+            source)
+    # every per-realisation estimate is kept in memory (damping and frequency, 8 bytes each)
+    need = (16 * sweep.realisations * len(sweep.columns) * len(sweep.snr_db)
+            * len(estimate.methods) * len(signal.modes))
+    if need > MAX_RESULT_BYTES:
+        raise ConfigError(
+            "sweep.realisations", sweep.realisations,
+            f"the per-realisation results would need {need / 2**30:.1f} GiB of memory (limit "
+            f"{MAX_RESULT_BYTES / 2**30:.0f} GiB): use fewer realisations or a smaller grid, "
+            "or split the study by seed", source)
+
+
+def parse_config(doc: dict, source: str | None = None) -> Config:
+    """Validate a config document (as read from TOML) and build a :class:`Config`.
+
+    Sections are checked in dependency order (the signal, then the estimate, whose order the
+    column counts depend on, then the sweep and the run), and sizes by arithmetic before the
+    signal is evaluated, so that validation itself never allocates per column or per sample.
+
+    Raises
+    ------
+    ConfigError
+        On the first bad field, naming it, its value and the rule.
+    """
+    if not isinstance(doc, dict):
+        raise ConfigError("<document>", doc, "must be a table", source)
+    _unknown(doc, ("name", "signal", "sweep", "estimate", "run"), "", source)
+    name = _name(doc, source)
+    signal = _signal(doc, source)
+    estimate = _estimate(doc, signal, source)
+    sweep = _sweep(doc, signal, estimate.order, source)
+    run = _run(doc, source)
+    _check_size(signal, sweep, estimate, source)
+    _check_power(signal, source)  # after the size rules: it evaluates the whole record
+    return Config(name=name, signal=signal, sweep=sweep, estimate=estimate, run=run)
 
 
 def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> Config:
@@ -371,9 +407,12 @@ def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> Co
     path = Path(path)
     source = str(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError("<file>", source, f"cannot be read ({exc.__class__.__name__})") from None
+        text = read_bounded(path, CONFIG_LIMIT).decode("utf-8-sig")  # a BOM is not content
+    except ReadError as exc:
+        raise ConfigError("<file>", source, exc.reason) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError("<file>", source, f"is not UTF-8 text ({exc.reason} at byte "
+                          f"{exc.start})") from None
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -13,8 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import UserError
+from .files import ReadError, read_bounded
 
-class DataError(ValueError):
+#: Largest data file read (a 10^7-sample, 8-channel text record is about 1.5 GiB).
+DATA_LIMIT = 2 * 2**30
+
+
+class DataError(UserError, ValueError):
     """A data file cannot be used; ``str()`` is the one-line user message."""
 
 
@@ -29,9 +35,11 @@ class Record:
 
 def _parse_csv(path: Path, delimiter: str) -> tuple[list[str] | None, np.ndarray]:
     try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{path}: cannot be read ({exc.__class__.__name__})") from None
+        text = read_bounded(path, DATA_LIMIT).decode("utf-8-sig")
+    except ReadError as exc:
+        raise DataError(f"{path}: {exc.reason}") from None
+    except UnicodeDecodeError as exc:
+        raise DataError(f"{path}: is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     rows = [r for r in csv.reader(io.StringIO(text), delimiter=delimiter) if any(c.strip() for c in r)]
     if not rows:
         raise DataError(f"{path}: no data")
@@ -91,12 +99,12 @@ def read_record(path: str | Path, *, dt: float | None = None, time_column: int |
         column, or a missing ``dt``.
     """
     path = Path(path)
-    if not path.exists():
-        raise DataError(f"{path}: no such file")
     if path.suffix == ".npy":
         try:
-            data = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
+            data = np.load(io.BytesIO(read_bounded(path, DATA_LIMIT)), allow_pickle=False)
+        except ReadError as exc:
+            raise DataError(f"{path}: {exc.reason}") from None
+        except (OSError, ValueError, EOFError) as exc:
             raise DataError(f"{path}: not a readable .npy array ({exc})") from None
         if data.dtype.kind not in "iuf" or data.ndim not in (1, 2):
             raise DataError(f"{path}: needs a real array of shape (N,) or (N, channels), "

@@ -20,6 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: Samples per block when a long noise-free record is reduced without holding it whole.
+_BLOCK = 2**16
+
 
 @dataclass(frozen=True)
 class Mode:
@@ -96,15 +99,31 @@ class SignalModel:
         w, z = self.omega, self.damping
         return -z * w + 1j * w * np.sqrt(1.0 - z**2)
 
-    def clean(self) -> np.ndarray:
-        """Noise-free response, shape (samples,) for SISO, (samples, outputs, inputs) for MIMO."""
-        t = np.arange(self.samples) * self.dt
-        y = np.zeros((self.samples, *self.channel_shape))
+    def clean(self, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """Noise-free response, shape (samples,) for SISO, (samples, outputs, inputs) for MIMO.
+
+        ``start`` and ``stop`` select samples ``start .. stop - 1`` (default: all).
+        """
+        stop = self.samples if stop is None else stop
+        t = np.arange(start, stop) * self.dt
+        y = np.zeros((stop - start, *self.channel_shape))
         for mode, w in zip(self.modes, self.omega, strict=True):
             z = mode.damping
             wave = mode.amplitude * np.exp(-z * w * t) * np.sin(np.sqrt(1.0 - z * z) * w * t)
             y += wave.reshape((-1,) + (1,) * len(self.channel_shape)) * self.channel_gains(mode)
         return y
+
+    def mean_square(self) -> np.ndarray:
+        """``mean_k y_k^2`` of the noise-free samples, per channel (shape ``channel_shape``).
+
+        Summed in blocks of ``_BLOCK`` samples, so a long record is never held at once; a
+        record of one block is ``np.mean(clean() ** 2, axis=0)`` exactly.
+        """
+        if self.samples <= _BLOCK:
+            return np.mean(self.clean() ** 2, axis=0)
+        total = sum(np.sum(self.clean(s, min(s + _BLOCK, self.samples)) ** 2, axis=0)
+                    for s in range(0, self.samples, _BLOCK))
+        return total / self.samples
 
     def noise_sigma(self, snr_db: float | np.ndarray) -> np.ndarray:
         """Noise standard deviation for the Note's SNR definition (units of y), per channel.
@@ -112,7 +131,7 @@ class SignalModel:
         Shape: that of ``snr_db`` for SISO; ``snr_db``'s shape + (outputs, inputs) for MIMO,
         the SNR holding in every channel.
         """
-        power = np.mean(self.clean() ** 2, axis=0)  # () or (outputs, inputs)
+        power = self.mean_square()  # () or (outputs, inputs)
         snr = np.asarray(snr_db, dtype=float)
         return np.sqrt(power / 10.0 ** (snr.reshape(snr.shape + (1,) * power.ndim) / 10.0))
 

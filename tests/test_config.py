@@ -127,7 +127,7 @@ def test_missing_required_field():
 
 
 def test_unreadable_and_invalid_toml(tmp_path):
-    with pytest.raises(ConfigError, match="cannot be read"):
+    with pytest.raises(ConfigError, match="no such file"):
         load_config(tmp_path / "nope.toml")
     bad = tmp_path / "bad.toml"
     bad.write_text("name = [unclosed\n")

@@ -20,7 +20,42 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 
-def check_columns(samples: int, columns: int, order: int) -> None:
+def column_range(samples: int, order: int, outputs: int = 1, inputs: int = 1) -> tuple[int, int]:
+    """The column counts ``c`` (inclusive bounds) that leave ``H1`` at least ``order`` rows and
+    columns: ``(N - c) p >= order`` and ``c q >= order``, with at least one block row and column.
+
+    Parameters
+    ----------
+    samples : int
+        Record length ``N``.
+    order : int
+        Model order ``n`` (number of retained singular values).
+    outputs, inputs : int
+        Block size ``p x q`` of a MIMO record (1 x 1 for a single channel).
+
+    Returns
+    -------
+    (lo, hi) : tuple of int
+        Empty (``lo > hi``) when no column count is valid.
+    """
+    lo = max(1, -(-order // inputs))
+    hi = samples - max(1, -(-order // outputs))
+    return lo, hi
+
+
+def column_rule(samples: int, columns: int, order: int, outputs: int = 1, inputs: int = 1) -> str:
+    """Why ``columns`` is not valid (see :func:`column_range`), as the end of a message."""
+    lo, hi = column_range(samples, order, outputs, inputs)
+    rows = samples - columns
+    shape = f"{rows * outputs} x {columns * inputs}"
+    block = f" ({outputs} outputs, {inputs} inputs)" if outputs * inputs > 1 else ""
+    valid = f"valid column counts are {lo} .. {hi}" if lo <= hi else "no column count is valid"
+    return (f"leaves H1 {shape} for samples={samples}{block}; both sides must be at least "
+            f"order={order}: {valid}")
+
+
+def check_columns(samples: int, columns: int, order: int, outputs: int = 1,
+                  inputs: int = 1) -> None:
     """Raise ``ValueError`` unless ``columns`` leaves ``H1`` at least ``order`` rows and columns.
 
     Parameters
@@ -28,16 +63,16 @@ def check_columns(samples: int, columns: int, order: int) -> None:
     samples : int
         Record length ``N``.
     columns : int
-        Column count ``c`` of ``H1``.
+        Column count ``c`` of ``H1`` (block columns for a MIMO record).
     order : int
         Model order ``n`` (number of retained singular values).
+    outputs, inputs : int
+        Block size of a MIMO record.
     """
-    rows = samples - columns
-    if columns < order or rows < order:
-        raise ValueError(
-            f"columns={columns} with samples={samples} gives H1 of {rows} x {columns}; "
-            f"both sides must be at least order={order}"
-        )
+    lo, hi = column_range(samples, order, outputs, inputs)
+    if not lo <= columns <= hi:
+        raise ValueError(f"columns={columns} " + column_rule(samples, columns, order, outputs,
+                                                             inputs))
 
 
 def hankel(y: np.ndarray, columns: int) -> np.ndarray:

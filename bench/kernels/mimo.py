@@ -13,17 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from .hankel import check_columns
 from .subspace import PoleEstimate, eigvals_or_nan, leading_svd, scale_free
-
-
-def check_block_columns(samples: int, outputs: int, inputs: int, columns: int, order: int) -> None:
-    """Raise ``ValueError`` unless ``H1`` has at least ``order`` rows and columns."""
-    rows = samples - columns
-    if rows < 1 or columns < 1 or rows * outputs < order or columns * inputs < order:
-        raise ValueError(
-            f"columns={columns} with samples={samples} gives H1 of {rows * outputs} x "
-            f"{columns * inputs} ({outputs} outputs, {inputs} inputs); both sides must be at "
-            f"least order={order}")
 
 
 def block_hankel(y: np.ndarray, columns: int) -> np.ndarray:
@@ -56,7 +47,7 @@ def era_mimo(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """ERA on the block Hankel matrix of ``y`` (shape (..., N, p, q))."""
     y = np.asarray(y, dtype=float)
     n, p, q = y.shape[-3:]
-    check_block_columns(n, p, q, columns, order)
+    check_columns(n, columns, order, p, q)
     h = block_hankel(y, columns)
     h1, h2 = h[..., :, :-q], h[..., :, q:]
     u, s, v, s_all = leading_svd(h1, order)
@@ -70,7 +61,7 @@ def mstd_mimo(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """MSTD on the block Hankel matrix of ``y`` (shape (..., N, p, q))."""
     y = np.asarray(y, dtype=float)
     n, p, q = y.shape[-3:]
-    check_block_columns(n, p, q, columns, order)
+    check_columns(n, columns, order, p, q)
     _, _, v, s_all = leading_svd(block_hankel(y, columns), order)
     return PoleEstimate(eigvals_or_nan(block_shift_matrix(v, q)), s_all)
 

@@ -1,0 +1,30 @@
+"""The one base class of every error a user can fix: bad input, named with its value.
+
+The command line catches :class:`UserError` once, prints ``str(exc)`` as one line and exits with
+:attr:`UserError.exit_code` (2); nothing else is caught there, so a programming error still shows
+its traceback.
+"""
+
+from __future__ import annotations
+
+
+class UserError(Exception):
+    """Bad input (config, option, data file, API argument, run directory).
+
+    ``str()`` is the complete one-line message: it names the field or file and the value.
+    """
+
+    exit_code = 2
+
+
+class Stop(BaseException):
+    """A command ends early, on purpose: print ``message`` and exit with ``code``.
+
+    Raised for an interrupt (Ctrl-C, SIGTERM) once the work is safely stopped. It derives from
+    ``BaseException`` so that it passes through the command-line framework untouched to
+    :func:`bench.__main__.main`, the one place that reports it and exits.
+    """
+
+    def __init__(self, code: int, message: str):
+        super().__init__(message)
+        self.code, self.message = code, message

@@ -1,0 +1,103 @@
+"""Reading and writing files safely: bounded reads of a user's files, atomic writes of ours.
+
+* :func:`read_bounded` reads a regular file of at most ``limit`` bytes; a device (``/dev/zero``),
+  a FIFO, a directory or an oversized file is refused before anything large is allocated.
+* :func:`atomic_write` writes to a temporary name in the target's directory and renames it into
+  place, so a reader (or a run killed half-way) never sees a half-written file; the file gets the
+  permissions ``open()`` would give it under the process's umask (``mkstemp`` alone gives 0600).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import stat
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+#: Largest config file read (configs are a few hundred bytes).
+CONFIG_LIMIT = 1 * 2**20
+
+
+class ReadError(Exception):
+    """A file cannot be read as asked; ``reason`` says why, in words for a message."""
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
+
+
+def read_bounded(path: str | Path, limit: int) -> bytes:
+    """The contents of a regular file of at most ``limit`` bytes.
+
+    Raises
+    ------
+    ReadError
+        When the path does not exist, is not a regular file, is larger than ``limit`` bytes or
+        cannot be read.
+    """
+    path = Path(path)
+    try:
+        info = path.stat()
+    except FileNotFoundError:
+        raise ReadError("no such file") from None
+    except OSError as exc:
+        raise ReadError(f"cannot be read ({exc.strerror or exc.__class__.__name__})") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise ReadError("is a directory, not a file")
+    if not stat.S_ISREG(info.st_mode):
+        raise ReadError("is not a regular file (a device, FIFO or socket)")
+    if info.st_size > limit:
+        raise ReadError(f"is {info.st_size:,} bytes, more than the {limit:,} bytes allowed")
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)  # the file may have grown since stat
+    except OSError as exc:
+        raise ReadError(f"cannot be read ({exc.strerror or exc.__class__.__name__})") from None
+    if len(data) > limit:
+        raise ReadError(f"is more than the {limit:,} bytes allowed")
+    return data
+
+
+def creatable(path: str | Path) -> str | None:
+    """Why directory ``path`` (absent) could not be created, or ``None`` if it could."""
+    ancestor = Path(path).absolute()
+    while not ancestor.exists() and not ancestor.is_symlink():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        return f"{ancestor} is not a directory"
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        return f"{ancestor} is not writable"
+    return None
+
+
+@functools.cache
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(path: str | Path, write: Callable[[Path], None]) -> None:
+    """Call ``write(tmp_path)``, then rename the temporary file onto ``path``.
+
+    The temporary file lies in ``path``'s directory (a rename within one file system is
+    atomic) and is removed if ``write`` raises or the process is interrupted before the rename.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_text(path: str | Path, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
+
