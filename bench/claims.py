@@ -38,6 +38,11 @@ CLAIM_TEXT = {
 }
 
 
+def applies(methods, reference) -> bool:
+    """Whether the Note's claims can be judged on a study: it has ERA - MSTD differences."""
+    return "era" in methods and "mstd" in methods and reference == "mstd"
+
+
 def combine(verdicts) -> str:
     """Fails if any part fails, holds if all hold, undecided otherwise."""
     verdicts = [v for v in verdicts if v != NOT_APPLICABLE]

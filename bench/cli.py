@@ -1,20 +1,25 @@
 """Command-line interface (typer): thin wrappers that parse, call, report and set the exit code.
 
-Exit codes: 0 success; 2 bad input (config, option, data or run directory), with one message
-naming the field and the value and no traceback; 130 interrupted (re-run to resume).
+Exit codes: 0 success; 1 a gate failed (``compare``); 2 bad input (config, option, data or run
+directory), with one message naming the field and the value and no traceback; 128 + the signal
+number when interrupted (130 for Ctrl-C, 143 for SIGTERM): re-run to resume.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import shlex
+import signal
 import sys
+import time
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from .config import ConfigError, load_config
-from .store import StoreError
+from .errors import Stop, UserError
 
 app = typer.Typer(
     add_completion=False,
@@ -29,109 +34,180 @@ def _fail(message: str, code: int = 2, prefix: str = "error: ") -> typer.Exit:
     return typer.Exit(code)
 
 
-def _run(config_path: Path, out: Path | None, jobs: int | None, realisations: int | None,
-         seed: int | None, quiet: bool, force: bool, backend: str = "loky",
-         scheduler: str | None = None, replace_finished: bool = False) -> None:
+def _command(fn):
+    """Register ``fn`` as a command whose :class:`UserError` is one message and exit 2."""
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except UserError as exc:
+            raise _fail(str(exc), exc.exit_code) from None
+        except KeyboardInterrupt as exc:
+            raise Stop(128 + getattr(exc, "signum", signal.SIGINT),
+                       str(exc) or "interrupted") from None
+    return app.command()(wrapper)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by a signal (SIGTERM, SIGHUP) as by Ctrl-C: cleanly, its work kept."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"stopped by {signal.Signals(signum).name}")
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _signals_interrupt():
+    """Turn SIGTERM and SIGHUP into :class:`Interrupted` while a run works.
+
+    What a CI timeout or a closed terminal sends: the run then stops its workers and records
+    its manifest as interrupted, as on Ctrl-C, instead of dying with its pool left behind.
+    """
+    def raise_(signum, _frame):
+        raise Interrupted(signum)
+
+    previous = {s: signal.signal(s, raise_) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+class _Progress:
+    """A run's :class:`bench.pipeline.Reporter`: a bar on a terminal, plain lines otherwise."""
+
+    def __init__(self, name: str, quiet: bool):
+        self.name, self.quiet = name, quiet
+        self.total = self.done = 0
+        self.bar = None
+        self._t0 = self._last = time.monotonic()
+
+    def start(self, todo: int) -> None:
+        self.total = todo
+        if self.quiet or not todo:
+            return
+        if sys.stderr.isatty():
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+            self.bar = Progress("{task.description}", BarColumn(), MofNCompleteColumn(),
+                                TimeRemainingColumn(), transient=True,
+                                console=_stderr_console())
+            self.bar.start()
+            self._task = self.bar.add_task(self.name, total=todo)
+        else:
+            typer.echo(f"{self.name}: {todo} work units to compute", err=True)
+
+    def advance(self, done: int) -> None:
+        self.done += done
+        if self.bar is not None:
+            self.bar.update(self._task, advance=done)
+        elif not self.quiet and time.monotonic() - self._last >= 10.0:
+            self._last = time.monotonic()
+            typer.echo(f"{self.name}: {self.done}/{self.total} units "
+                       f"({100 * self.done / self.total:.0f} %), {self._last - self._t0:.0f} s",
+                       err=True)
+
+    def warn(self, message: str) -> None:
+        typer.echo(f"mstd-bench: warning: {message}", err=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
+def _stderr_console():
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def _out_path(out: str | None, default: Path) -> Path:
+    if out is None:
+        return default
+    if not out.strip():
+        raise UserError(f"--out = {out!r}: must name a directory")
+    return Path(out)
+
+
+def _run(config_path: Path, out: str | None, *, jobs: int | None = None,
+         realisations: int | None = None, seed: int | None = None, quiet: bool = False,
+         force: bool = False, backend: str = "loky", scheduler: str | None = None,
+         replace_finished: bool = False, default_out: Path | None = None) -> None:
+    from .config import load_config
     from .pipeline import run_study  # heavy imports only when a run is asked for
 
-    if backend not in ("loky", "dask"):
-        raise _fail(f"--backend = {backend!r}: must be 'loky' or 'dask'")
-    if backend == "dask":
-        if not scheduler:
-            raise _fail("--backend dask needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
-        try:
-            import dask.distributed  # noqa: F401
-        except ImportError:
-            raise _fail("--backend dask needs dask[distributed]: pip install "
-                        "'mstd-bench[dask]'") from None
-    elif scheduler:
-        raise _fail(f"--scheduler = {scheduler!r} is only used with --backend dask")
-
+    config = load_config(config_path, {"sweep.realisations": realisations, "sweep.seed": seed,
+                                       "run.jobs": jobs})
+    out_dir = _out_path(out, default_out or Path("results") / config.name)
+    progress = _Progress(config.name, quiet)
     try:
-        config = load_config(
-            config_path,
-            {"sweep.realisations": realisations, "sweep.seed": seed, "run.jobs": jobs},
-        )
-    except ConfigError as exc:
-        raise _fail(str(exc)) from None
-    out = out if out is not None else Path("results") / config.name
-    show = not quiet and sys.stderr.isatty()
-    bar = None
-
-    def start(n: int) -> None:
-        nonlocal bar
-        if show and n:
-            bar = typer.progressbar(length=n, label=f"{config.name}", file=sys.stderr)
-            bar.__enter__()
-
-    def step(k: int) -> None:
-        if bar is not None:
-            bar.update(k)
-
-    try:
-        outcome = run_study(
-            config, out, jobs=config.run.jobs, force=force,
-            command=shlex.join(["mstd-bench", *sys.argv[1:]]),
-            on_start=start, on_progress=step, backend=backend, scheduler=scheduler,
-            replace_finished=replace_finished,
-        )
-    except StoreError as exc:
-        raise _fail(str(exc)) from None
+        with _signals_interrupt():
+            outcome = run_study(
+                config, out_dir, force=force, command=shlex.join(["mstd-bench", *sys.argv[1:]]),
+                reporter=progress, backend=backend, scheduler=scheduler,
+                replace_finished=replace_finished)
     except OSError as exc:
-        raise _fail(f"cannot write to {out}: {exc.strerror or exc}") from None
-    except KeyboardInterrupt:
-        raise _fail(
-            f"interrupted; finished work is kept in {out}: re-run the same command to resume",
-            130, prefix="",
-        ) from None
+        raise _fail(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
+    except KeyboardInterrupt as exc:
+        raise Stop(128 + getattr(exc, "signum", signal.SIGINT),
+                   f"interrupted; finished work is kept in {out_dir}: re-run the same command "
+                   "to resume") from None
     finally:
-        if bar is not None:
-            bar.__exit__(None, None, None)
+        progress.close()
     if not quiet:
         resumed = f", {outcome.resumed} resumed" if outcome.resumed else ""
-        typer.echo(f"{config.name}: {outcome.units} work units{resumed} -> {out}")
+        typer.echo(f"{config.name}: {outcome.units} work units{resumed} -> {out_dir}")
     if outcome.failures:
-        typer.echo(
-            f"warning: {outcome.failures} of {outcome.estimates} mode estimates failed "
-            "(no pole paired with the mode); statistics use the rest: see the 'failures' "
-            "column of summary.csv",
-            err=True,
-        )
+        progress.warn(f"{outcome.failures} of {outcome.estimates} mode estimates failed (no "
+                      "pole paired with the mode); statistics use the rest: see the "
+                      "'failures' column of summary.csv")
     if outcome.empty_points:
-        typer.echo(
-            f"warning: {outcome.empty_points} (snr, columns, method, mode) points had no "
-            "successful realisation: their statistics are NaN",
-            err=True,
-        )
+        progress.warn(f"{outcome.empty_points} (snr, columns, method, mode) points had no "
+                      "successful realisation: their statistics are NaN")
 
 
-@app.command()
+class Backend(StrEnum):
+    loky = "loky"
+    dask = "dask"
+
+
+@_command
 def run(
     config: Annotated[Path, typer.Argument(help="Study config (TOML), e.g. configs/fig1.toml.")],
-    out: Annotated[Path | None, typer.Option(help="Run directory [default: results/<name>].")] = None,
-    jobs: Annotated[int | None, typer.Option(min=1, help="Worker processes [default: config].")] = None,
-    realisations: Annotated[
-        int | None, typer.Option(min=1, help="Override sweep.realisations.")] = None,
-    seed: Annotated[int | None, typer.Option(min=0, help="Override sweep.seed.")] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar or summary.")] = False,
-    force: Annotated[bool, typer.Option(help="Discard what the run directory holds.")] = False,
-    backend: Annotated[str, typer.Option(help="loky (local processes) or dask.")] = "loky",
-    scheduler: Annotated[
-        str | None, typer.Option(help="Dask scheduler address, with --backend dask.")] = None,
+    out: Annotated[str | None, typer.Option(
+        help="Run directory (default: results/NAME, NAME the config's name).",
+        show_default=False)] = None,
+    jobs: Annotated[int | None, typer.Option(
+        min=1, help="Worker processes (default: the config's run.jobs), at most the CPUs.",
+        show_default=False)] = None,
+    realisations: Annotated[int | None, typer.Option(
+        min=1, help="Override sweep.realisations.", show_default=False)] = None,
+    seed: Annotated[int | None, typer.Option(min=0, help="Override sweep.seed.",
+                                             show_default=False)] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary.")] = False,
+    force: Annotated[bool, typer.Option(
+        help="Replace what an earlier run of another study wrote into the run directory.")] = False,
+    backend: Annotated[Backend, typer.Option(help="loky (local processes) or dask.")] = Backend.loky,
+    scheduler: Annotated[str | None, typer.Option(
+        help="Dask scheduler address, with --backend dask.", show_default=False)] = None,
 ) -> None:
     """Run a Monte Carlo study: tables, manifest and figures into the run directory.
 
     Re-running the same command resumes: finished work units are kept. Results are the same,
     byte for byte, whatever --jobs or --backend.
     """
-    _run(config, out, jobs, realisations, seed, quiet, force, backend, scheduler)
+    _run(config, out, jobs=jobs, realisations=realisations, seed=seed, quiet=quiet,
+         force=force, backend=backend.value, scheduler=scheduler)
 
 
-@app.command()
+@_command
 def reproduce(
-    jobs: Annotated[int | None, typer.Option(min=1, help="Worker processes.")] = None,
+    jobs: Annotated[int | None, typer.Option(min=1, help="Worker processes.",
+                                             show_default=False)] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
-    force: Annotated[bool, typer.Option(help="Discard what results/fig1 holds.")] = False,
+    force: Annotated[bool, typer.Option(help="Replace what results/fig1 holds.")] = False,
 ) -> None:
     """The main job: the Note's Fig. 1 study (configs/fig1.toml) into results/fig1/.
 
@@ -139,23 +215,21 @@ def reproduce(
     """
     path = Path("configs/fig1.toml")
     if not path.exists():
-        raise _fail(f"{path} not found: run from the repository root")
-    _run(path, Path("results/fig1"), jobs, None, None, quiet, force, replace_finished=True)
+        raise UserError(f"{path} not found: run from the repository root")
+    _run(path, None, jobs=jobs, quiet=quiet, force=force, replace_finished=True,
+         default_out=Path("results/fig1"))
 
 
-@app.command()
+@_command
 def plot(run_dir: Annotated[Path, typer.Argument(help="A finished run directory.")]) -> None:
     """Re-render a run's figures from its tables."""
     from .pipeline import render
 
-    try:
-        for p in render(run_dir):
-            typer.echo(str(p))
-    except (StoreError, ValueError, KeyError) as exc:
-        raise _fail(str(exc)) from None
+    for p in render(run_dir, command=shlex.join(["mstd-bench", *sys.argv[1:]])):
+        typer.echo(str(p))
 
 
-@app.command()
+@_command
 def verify(
     run_dir: Annotated[Path, typer.Argument(help="A finished run directory.")],
     ratio: Annotated[float, typer.Option(min=0.0, help="C4: largest |difference| / RMS error "
@@ -167,10 +241,8 @@ def verify(
     """
     from .pipeline import verify as _verify
 
-    try:
-        judged, summary = _verify(run_dir, ratio=ratio)
-    except (StoreError, ValueError, KeyError) as exc:
-        raise _fail(str(exc)) from None
+    judged, summary = _verify(run_dir, ratio=ratio,
+                              command=shlex.join(["mstd-bench", *sys.argv[1:]]))
     typer.echo(f"{'claim':6} {'verdict':10} statement")
     for r in summary.itertuples():
         typer.echo(f"{r.claim:6} {r.verdict:10} {r.text}")
@@ -184,7 +256,7 @@ def verify(
     typer.echo(f"\nwritten: {run_dir / 'claims.csv'}")
 
 
-@app.command()
+@_command
 def compare(
     run_dir: Annotated[Path, typer.Argument(help="The run to check.")],
     baseline: Annotated[Path, typer.Argument(help="The baseline run directory.")],
@@ -226,7 +298,7 @@ def compare(
         raise typer.Exit(1)
 
 
-@app.command()
+@_command
 def identify(
     data: Annotated[Path, typer.Argument(help="CSV/text (one column per channel) or .npy file.")],
     dt: Annotated[float | None, typer.Option(help="Sampling interval (s).")] = None,
@@ -238,7 +310,9 @@ def identify(
         help="1-based column holding time (s); gives --dt.")] = None,
     delimiter: Annotated[str, typer.Option(help="Field separator of a text file.")] = ",",
     fmt: Annotated[str, typer.Option("--format", help="table, csv or json.")] = "table",
-    plot: Annotated[Path | None, typer.Option(help="Write a singular-value plot (PNG/PDF).")] = None,
+    plot: Annotated[str | None, typer.Option(
+        help="Write a singular-value plot to this file (.png, .pdf or .svg).",
+        show_default=False)] = None,
     show: Annotated[int, typer.Option(help="Leading singular values printed.")] = 10,
 ) -> None:
     """Identify modes of a measured free-decay or impulse response, channel by channel.
@@ -252,19 +326,21 @@ def identify(
     import numpy as np
 
     from .api import identify as _identify
-    from .datafile import DataError, read_record
+    from .datafile import read_record
     from .kernels import ESTIMATORS
 
+    if plot is not None:
+        plot_path = Path(plot)
+        if not plot.strip() or plot_path.suffix.lower() not in (".png", ".pdf", ".svg") \
+                or plot_path.is_dir():
+            raise UserError(f"--plot = {plot!r}: must name a .png, .pdf or .svg file")
     if fmt not in ("table", "csv", "json"):
         raise _fail(f"--format = {fmt!r}: must be table, csv or json")
     if method not in ESTIMATORS:
         raise _fail(f"--method = {method!r}: must be one of {', '.join(ESTIMATORS)}")
     if order < 2 or order % 2:
         raise _fail(f"--order = {order}: must be an even integer >= 2")
-    try:
-        rec = read_record(data, dt=dt, time_column=time_column, delimiter=delimiter)
-    except DataError as exc:
-        raise _fail(str(exc)) from None
+    rec = read_record(data, dt=dt, time_column=time_column, delimiter=delimiter)
     n = rec.samples.shape[0]
     c = columns if columns is not None else n // 2
     if c < order or n - c < order:
@@ -275,12 +351,13 @@ def identify(
         r = _identify(rec.samples[:, j], dt=rec.dt, order=order, columns=c, method=method)
         results.append((name, r))
     if plot is not None:
-        from .plotting import plot_singular_values
+        from .plotting import plot_singular_values, save
 
+        fig = plot_singular_values({nm: r.singular_values for nm, r in results}, order)
         try:
-            plot_singular_values({nm: r.singular_values for nm, r in results}, order, plot)
-        except (OSError, ValueError) as exc:
-            raise _fail(f"--plot {plot}: {exc}") from None
+            save(fig, plot_path.with_suffix(""), (plot_path.suffix.lower()[1:],))
+        except OSError as exc:
+            raise _fail(f"--plot {plot}: {exc.strerror or exc}") from None
     if fmt == "json":
         payload = {"file": str(data), "dt": rec.dt, "samples": n, "columns": c, "order": order,
                    "method": method, "channels": [
@@ -311,16 +388,18 @@ def identify(
         typer.echo(f"  leading singular values: {sv}")
 
 
-@app.command()
+@_command
 def perf(
     config: Annotated[Path, typer.Option(help="Study whose grid is timed.")] = Path(
         "configs/fig1.toml"),
     quick: Annotated[bool, typer.Option(help="A small grid: checks the code path in seconds.")] = False,
     scaling: Annotated[bool, typer.Option(help="Also time against N and realisations.")] = True,
-    out: Annotated[Path, typer.Option(help="Directory for perf.csv and perf.json.")] = Path(
-        "results/perf"),
+    out: Annotated[str | None, typer.Option(
+        help="Directory for perf.csv and perf.json (default: a new temporary directory; "
+        "results/perf holds the committed figures).", show_default=False)] = None,
     repeats: Annotated[int | None, typer.Option(
-        min=1, help="Interleaved timing rounds (median) [default: 3, 1 with --quick].")] = None,
+        min=1, help="Interleaved timing rounds, median taken (default: 3, 1 with --quick).",
+        show_default=False)] = None,
 ) -> None:
     """Benchmark the fast kernels against the plain loop (ratios measured in this one run).
 
@@ -332,14 +411,18 @@ def perf(
     """
     import dataclasses
     import json
+    import tempfile
 
     from . import perf as _perf
-    from .store import atomic_text, git_state, versions, write_csv
+    from .config import load_config
+    from .files import atomic_text
+    from .store import git_state, versions, write_csv
 
-    try:
-        cfg = load_config(config)
-    except ConfigError as exc:
-        raise _fail(str(exc)) from None
+    cfg = load_config(config)
+    if out is None:
+        out_dir = Path(tempfile.mkdtemp(prefix="mstd-bench-perf-"))
+    else:
+        out_dir = _perf.check_out(_out_path(out, Path()))
     if quick:
         cols = cfg.sweep.columns[:: max(1, len(cfg.sweep.columns) // 5)]
         cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(
@@ -358,12 +441,12 @@ def perf(
         rows += _perf.scaling(cfg, samples, reals, loop_max_samples=400 if quick else 1000,
                               log=log)
     table = _perf.table(rows)
-    out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "perf.csv", table)
-    atomic_text(out / "perf.json", json.dumps(
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_csv(out_dir / "perf.csv", table)
+    atomic_text(out_dir / "perf.json", json.dumps(
         {"machine": _perf.machine(), "config": str(config), "quick": quick, "repeats": rounds,
          "command": shlex.join(  # the options in effect (argv is not this command's in tests)
-             ["mstd-bench", "perf", "--config", str(config), "--out", str(out), "--repeats",
+             ["mstd-bench", "perf", "--config", str(config), "--out", str(out_dir), "--repeats",
               str(rounds)] + (["--quick"] if quick else []) + ([] if scaling else ["--no-scaling"])),
          "versions": versions(),
          "git": git_state()}, indent=2) + "\n")
@@ -392,7 +475,7 @@ def perf(
     for r in mem.itertuples():
         typer.echo(f"peak memory, {r.realisations} realisations at one grid point: "
                    f"{r.peak_rss_mib:.0f} MiB")
-    typer.echo(f"written: {out / 'perf.csv'}")
+    typer.echo(f"written: {out_dir / 'perf.csv'}")
 
 
 def _one_over(one, other) -> float:
@@ -407,5 +490,7 @@ def _span(row, name: str, digits: int = 1) -> str:
 
 
 def main() -> None:
-    """Console-script entry point."""
-    app()
+    """Console-script entry point (see :mod:`bench.__main__`)."""
+    from .__main__ import main as _main
+
+    _main()

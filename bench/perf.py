@@ -24,12 +24,15 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
 
 from .config import Config
+from .errors import UserError
+from .files import creatable
 from .sweep import plan, run_sweep, start_workers
 
 
@@ -274,6 +277,41 @@ def scaling(config: Config, samples: tuple[int, ...], realisations: tuple[int, .
                      "samples": cfg.signal.samples, "realisations": r,
                      "columns": config.sweep.columns[0]})
     return rows
+
+
+#: What ``mstd-bench perf`` writes into its output directory.
+OUTPUTS = ("perf.csv", "perf.json")
+
+
+def check_out(out: Path) -> Path:
+    """Check, before anything runs, that ``out`` can take the benchmark's files.
+
+    ``out`` must be a new directory that can be created, an empty one, or one holding only an
+    earlier benchmark's files (which are replaced).
+
+    Raises
+    ------
+    UserError
+        Naming ``--out`` and what is wrong.
+    """
+    out = Path(out)
+    if not out.exists() and not out.is_symlink():
+        problem = creatable(out)
+        if problem:
+            raise UserError(f"--out {out}: {problem}")
+        return out
+    if not out.is_dir():
+        raise UserError(f"--out {out} exists and is not a directory")
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise UserError(f"--out {out} is not writable")
+    others = sorted(p.name for p in out.iterdir() if p.name not in OUTPUTS)
+    if others:
+        raise UserError(f"--out {out} holds files other than a benchmark's ({', '.join(others[:3])}"
+                        f"{', ...' if len(others) > 3 else ''}): choose a new or empty directory")
+    for name in OUTPUTS:
+        if (out / name).exists() and not (out / name).is_file():
+            raise UserError(f"{out / name} is not a regular file")
+    return out
 
 
 def machine() -> dict[str, str]:

@@ -1,22 +1,65 @@
 """A study from validated config to finished run directory: sweep, store, tables, figures.
 
 The glue between :mod:`bench.sweep` (compute), :mod:`bench.store` (files), :mod:`bench.stats`
-(tables) and :mod:`bench.plotting` (figures); the CLI calls only this and reports.
+(tables), :mod:`bench.claims` (verdicts) and :mod:`bench.plotting` (figures); the CLI calls only
+this and reports. Every check that can refuse a run (the backend, the memory, the run directory)
+is made before anything is written.
 """
 
 from __future__ import annotations
 
-import json
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import pandas as pd
 
 from . import claims, plotting, stats
 from .config import Config
-from .store import CLAIMS, DIFFERENCES, MANIFEST, SUMMARY, TRENDS, RunStore, StoreError, utc_now, write_csv
-from .sweep import UnitResult, assemble, execute, plan
+from .store import (
+    CLAIMS,
+    DIFFERENCES,
+    SUMMARY,
+    TABLES,
+    TRENDS,
+    Run,
+    RunStore,
+    StoreError,
+    locked,
+    read_run,
+    update_outputs,
+    write_csv,
+)
+from .sweep import BackendError, DaskBackend, LocalBackend, UnitResult, assemble, check_memory, plan
+
+#: Figures a run renders, by file stem, and the formats each is written in.
+FIGURES = ("fig1", "efficiency")
+FORMATS = ("png", "pdf")
+OUTPUTS = TABLES + tuple(f"{stem}.{ext}" for stem in FIGURES for ext in FORMATS)
+
+
+class Reporter(Protocol):
+    """What a run tells its caller as it goes (the CLI draws a progress bar from it)."""
+
+    def start(self, todo: int) -> None:
+        """``todo`` work units are left to compute."""
+
+    def advance(self, done: int) -> None:
+        """``done`` more units have finished."""
+
+    def warn(self, message: str) -> None:
+        """Something the user should know that does not stop the run."""
+
+
+class _Silent:
+    def start(self, todo: int) -> None:
+        pass
+
+    def advance(self, done: int) -> None:
+        pass
+
+    def warn(self, message: str) -> None:
+        pass
 
 
 @dataclass(frozen=True)
@@ -32,15 +75,35 @@ class RunOutcome:
     figures: list[Path]
 
 
+def make_backend(backend: str, jobs: int, scheduler: str | None, units: int):
+    """The backend a run asks for, checked (and a Dask scheduler connected to) now.
+
+    Raises
+    ------
+    BackendError
+        For an unknown backend, a scheduler without ``dask`` or ``dask`` without one, or a
+        scheduler that cannot be reached.
+    """
+    if backend == "dask":
+        if not scheduler:
+            raise BackendError("--backend dask needs --scheduler ADDRESS "
+                               "(e.g. tcp://127.0.0.1:8786)")
+        return DaskBackend(scheduler)
+    if backend != "loky":
+        raise BackendError(f"--backend = {backend!r}: must be 'loky' or 'dask'")
+    if scheduler:
+        raise BackendError(f"--scheduler = {scheduler!r} is only used with --backend dask")
+    return LocalBackend(jobs, units)
+
+
 def run_study(
     config: Config,
     out: Path,
     *,
-    jobs: int,
+    jobs: int | None = None,
     force: bool = False,
     command: str | None = None,
-    on_progress: Callable[[int], None] | None = None,
-    on_start: Callable[[int], None] | None = None,
+    reporter: Reporter | None = None,
     backend: str = "loky",
     scheduler: str | None = None,
     replace_finished: bool = False,
@@ -52,62 +115,89 @@ def run_study(
     config : Config
     out : Path
         Run directory; finished work units already stored there for the same study are reused.
-    jobs : int
-        Worker processes.
+    jobs : int, optional
+        Worker processes (default: the config's), capped at the CPUs available.
     force : bool
-        Discard whatever the directory holds and start afresh.
+        Replace what an earlier run of another study wrote into ``out``.
     command : str, optional
         The command line, recorded in the manifest.
-    on_start, on_progress : callable, optional
-        Told the number of units still to compute, then 1 per finished unit.
+    reporter : Reporter, optional
+        Told of the work left, of progress and of warnings.
     backend, scheduler : str
-        See :func:`bench.sweep.execute`.
+        ``loky`` (local processes) or ``dask`` with a scheduler address.
     replace_finished : bool
         Start afresh over a finished run of another study (see :meth:`RunStore.open`).
+
+    Raises
+    ------
+    UserError
+        (``ConfigError``, ``BackendError``, ``StoreError``) before anything is written, when
+        the run cannot be made as asked. ``KeyboardInterrupt`` and any error during the work
+        leave the manifest's status ``interrupted`` or ``failed`` and the finished units kept.
     """
-    store = RunStore(out, config)
-    manifest = store.open(force=force, command=command, replace_finished=replace_finished)
+    reporter = reporter or _Silent()
     units = plan(config)
+    runner = make_backend(backend, jobs or config.run.jobs, scheduler, len(units))
+    try:
+        if runner.note:
+            reporter.warn(runner.note)
+        check_memory(config, runner.workers)
+        store = RunStore(out, config)
+        store.open(force=force, command=command, replace_finished=replace_finished,
+                   outputs=OUTPUTS)
+        try:
+            return _work(store, runner, units, reporter)
+        except KeyboardInterrupt as exc:
+            store.finish("interrupted", error=str(exc) or "interrupted (Ctrl-C)")
+            raise
+        except BaseException as exc:
+            store.finish("failed", error=f"{exc.__class__.__name__}: {exc}")
+            raise
+    finally:
+        runner.close()
+
+
+def _work(store: RunStore, runner, units, reporter: Reporter) -> RunOutcome:
+    config = store.config
+    shape = (len(config.estimate.methods), len(config.sweep.snr_db))
+    tail = (len(config.signal.modes),)
     results: list[UnitResult] = []
     todo = []
     for unit in units:
-        stored = store.load_unit(unit)
-        if stored is None:
-            todo.append(unit)
-        else:
-            results.append(stored)
+        stored = store.load_unit(unit, shape + (unit.stop - unit.start,) + tail)
+        (todo if stored is None else results).append(stored or unit)
     resumed = len(results)
-    if on_start:
-        on_start(len(todo))
+    if store.damaged:
+        reporter.warn(f"{len(store.damaged)} stored work file(s) in {store.chunk_dir} were "
+                      f"damaged and are recomputed (e.g. {store.damaged[0]})")
+    reporter.start(len(todo))
 
     def finished(res: UnitResult) -> None:
         store.save_unit(res)
         results.append(res)
-        if on_progress:
-            on_progress(1)
+        reporter.advance(1)
 
-    execute(config, todo, jobs, finished, backend=backend, scheduler=scheduler)
+    runner.run(config, todo, finished)
     sweep = assemble(config, results)
-    summary = stats.summary_table(config, sweep)
-    differences = stats.differences_table(config, sweep)
-    trends = stats.trends_table(config, sweep)
-    tables = {SUMMARY: summary, DIFFERENCES: differences, TRENDS: trends}
-    if {"era", "mstd"} <= set(config.estimate.methods):
-        tables[CLAIMS] = claims.evaluate(summary, differences, trends, config.signal.samples)
-    store.write_tables(tables)
-    figures = render(out)
-    manifest.update(
-        finished_utc=utc_now(),
-        status="complete",
-        units=len(units),
-        resumed_units=resumed,
-        jobs=jobs,
-        backend=backend,
-        failures=int(summary.failures.sum()),
-    )
-    store.write_manifest(manifest)
+    tables = {SUMMARY: stats.summary_table(config, sweep),
+              DIFFERENCES: stats.differences_table(config, sweep),
+              TRENDS: stats.trends_table(config, sweep)}
+    if claims.applies(config.estimate.methods, config.estimate.reference):
+        tables[CLAIMS] = claims.evaluate(tables[SUMMARY], tables[DIFFERENCES], tables[TRENDS],
+                                         config.signal.samples)
+    for name, table in tables.items():
+        store.write_table(name, table)
+    figures = []
+    for stem, fig in _figures(tables[SUMMARY], tables[DIFFERENCES],
+                              Run(store.root, store.manifest).title()):
+        for path in plotting.save(fig, store.root / stem, FORMATS):
+            store.record(path.name)
+            figures.append(path)
+    summary = tables[SUMMARY]
+    store.finish("complete", units=len(units), resumed_units=resumed, jobs=runner.workers,
+                 backend=runner.name, failures=int(summary.failures.sum()))
     return RunOutcome(
-        out=Path(out),
+        out=store.root,
         units=len(units),
         resumed=resumed,
         estimates=int(summary.realisations.sum()),
@@ -117,53 +207,56 @@ def run_study(
     )
 
 
-def _title(out: Path) -> str:
-    """A figure title from the run's manifest: study, realisations, seed, frequency reading."""
-    try:
-        m = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
-        cfg = m["config"]
-        return (f"{cfg['name']}: {cfg['sweep']['realisations']} realisations, seed {m['seed']}, "
-                f"frequencies read as {cfg['signal']['frequency_unit']}")
-    except (OSError, ValueError, KeyError, TypeError):
-        return out.name
-
-
-def render(out: Path) -> list[Path]:
-    """(Re-)render a run directory's figures from its tables."""
-    out = Path(out)
-    path = out / DIFFERENCES
-    if not path.exists():
-        raise StoreError(f"{path} not found: is {out} a finished run directory?")
-    differences = pd.read_csv(path)
-    title = _title(out)
-    figures = []
+def _figures(summary: pd.DataFrame, differences: pd.DataFrame, title: str):
+    """(stem, figure) pairs rendered from a run's tables."""
     if not differences.empty:
-        figures += plotting.plot_fig1(differences, out / "fig1", title=title)
-    summary = pd.read_csv(out / SUMMARY)
+        yield "fig1", plotting.plot_fig1(differences, title=title)
     if "efficiency_damping" in summary:
-        figures += plotting.plot_efficiency(summary, out / "efficiency", title=title)
-    return figures
+        yield "efficiency", plotting.plot_efficiency(summary, title=title)
 
 
-def verify(out: Path, ratio: float = 0.5) -> tuple[pd.DataFrame, pd.DataFrame]:
+def render(out: Path, command: str | None = None) -> list[Path]:
+    """(Re-)render a finished run directory's figures from its tables."""
+    run = read_run(out)
+    summary, differences = run.table(SUMMARY), run.table(DIFFERENCES)
+    figures = list(_figures(summary, differences, run.title()))
+    written = []
+    with locked(run, command):
+        for stem, fig in figures:
+            written += plotting.save(fig, run.root / stem, FORMATS)
+        update_outputs(run, {p.name: None for p in written})
+    return written
+
+
+def verify(out: Path, ratio: float = 0.5,
+           command: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Judge the Note's claims on a finished run's tables; writes ``claims.csv`` beside them.
 
     Returns
     -------
     (claims, verdicts) : DataFrame, DataFrame
         Every claim part per SNR and mode, and one verdict line per claim.
+
+    Raises
+    ------
+    StoreError
+        When ``out`` is not a finished, intact run directory, or its study does not compare
+        ERA with MSTD.
     """
-    out = Path(out)
-    tables = {}
-    for name in (SUMMARY, DIFFERENCES, TRENDS, MANIFEST):
-        path = out / name
-        if not path.exists():
-            raise StoreError(f"{path} not found: is {out} a finished run directory?")
-    manifest = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
-    for name in (SUMMARY, DIFFERENCES, TRENDS):
-        tables[name] = pd.read_csv(out / name)
-    judged = claims.evaluate(tables[SUMMARY], tables[DIFFERENCES], tables[TRENDS],
-                             manifest["config"]["signal"]["samples"], ratio=ratio)
-    write_csv(out / CLAIMS, judged)
-    snrs = manifest["config"]["sweep"]["snr_db"]
+    run = read_run(out)
+    est = run.config.get("estimate", {})
+    methods, reference = est.get("methods", []), est.get("reference")
+    if not claims.applies(methods, reference):
+        raise StoreError(f"{run.root}: the Note's claims are about ERA - MSTD, but this run's "
+                         f"methods are {methods} with reference {reference!r}")
+    judged = claims.evaluate(run.table(SUMMARY), run.table(DIFFERENCES), run.table(TRENDS),
+                             run.config["signal"]["samples"], ratio=ratio)
+    with locked(run, command):
+        write_csv(run.root / CLAIMS, judged)
+        update_outputs(run, {CLAIMS: len(judged)})
+    snrs = run.config["sweep"]["snr_db"]
     return judged, claims.verdicts(judged, snrs[0] if snrs else None)
+
+
+__all__ = ["FIGURES", "OUTPUTS", "BackendError", "Reporter", "RunOutcome", "make_backend",
+           "render", "run_study", "verify"]

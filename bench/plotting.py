@@ -4,27 +4,32 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import pandas as pd
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
+from .files import atomic_write
 
 _LINESTYLES = ["-", "--", ":", "-."]
 _COLOURS = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown"]
 
 
-def _save(fig, stem: Path) -> list[Path]:
-    """Save ``fig`` as ``stem.png`` and ``stem.pdf`` and close it."""
-    paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
-    # fixed metadata keeps the PDF reproducible (no creation date)
-    fig.savefig(paths[0], dpi=150, metadata={"Software": None})
-    fig.savefig(paths[1], metadata={"CreationDate": None, "Producer": None, "Creator": None})
-    plt.close(fig)
+#: Metadata that would make the files differ from run to run (dates, versions) left out.
+_METADATA = {"png": {"Software": None},
+             "pdf": {"CreationDate": None, "Producer": None, "Creator": None}}
+
+
+def save(fig: Figure, stem: Path, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
+    """Write ``fig`` as ``stem.<format>`` for each format, atomically; returns the paths."""
+    paths = []
+    for fmt in formats:
+        path = Path(stem).with_suffix("." + fmt)
+        atomic_write(path, lambda p, fmt=fmt: fig.savefig(
+            p, format=fmt, dpi=150, metadata=_METADATA.get(fmt)))
+        paths.append(path)
     return paths
 
 
-def plot_fig1(differences: pd.DataFrame, stem: Path, title: str | None = None) -> list[Path]:
+def plot_fig1(differences: pd.DataFrame, title: str | None = None) -> Figure:
     """The Note's Fig. 1: method minus reference of mean damping and of RMS damping error.
 
     Shaded bands are the tables' paired 95 % intervals (``*_ci_low`` / ``*_ci_high``), where
@@ -34,18 +39,17 @@ def plot_fig1(differences: pd.DataFrame, stem: Path, title: str | None = None) -
     ----------
     differences : DataFrame
         ``differences.csv`` of a run.
-    stem : Path
-        Output path without suffix; ``.png`` and ``.pdf`` are written.
     title : str, optional
 
     Returns
     -------
-    list of Path
+    Figure
     """
     pairs_all = list(dict.fromkeys(zip(differences.method, differences.reference, strict=True)))
     if len(pairs_all) > 1:
-        return _plot_many(differences, stem, title)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+        return _plot_many(differences, title)
+    fig = Figure(figsize=(11, 4.2), layout="constrained")
+    axes = fig.subplots(1, 2)
     panels = [("diff_mean_damping", "mean damping ratio"), ("diff_rms_damping", "RMS damping error")]
     snrs = list(dict.fromkeys(differences.snr_db))
     modes = sorted(differences["mode"].unique())
@@ -84,15 +88,15 @@ def plot_fig1(differences: pd.DataFrame, stem: Path, title: str | None = None) -
                  fontsize=8)
     if title:
         fig.suptitle(title)
-    return _save(fig, Path(stem))
+    return fig
 
 
-def _plot_many(differences: pd.DataFrame, stem: Path, title: str | None) -> list[Path]:
+def _plot_many(differences: pd.DataFrame, title: str | None) -> Figure:
     """Several methods against one reference: a row per SNR, colour per method, style per mode."""
     snrs = list(dict.fromkeys(differences.snr_db))
     modes = sorted(differences["mode"].unique())
-    fig, axes = plt.subplots(len(snrs), 2, figsize=(11, 3.4 * len(snrs)), squeeze=False,
-                             sharex=True, constrained_layout=True)
+    fig = Figure(figsize=(11, 3.4 * len(snrs)), layout="constrained")
+    axes = fig.subplots(len(snrs), 2, squeeze=False, sharex=True)
     ref = str(differences.reference.iloc[0]).upper()
     for r, snr in enumerate(snrs):
         for c, (col, label) in enumerate((("diff_mean_damping", "mean damping"),
@@ -115,24 +119,23 @@ def _plot_many(differences: pd.DataFrame, stem: Path, title: str | None) -> list
     axes[0][0].legend(fontsize=7, ncol=2)
     if title:
         fig.suptitle(title)
-    return _save(fig, Path(stem))
+    return fig
 
 
-def plot_efficiency(summary: pd.DataFrame, stem: Path, title: str | None = None) -> list[Path]:
+def plot_efficiency(summary: pd.DataFrame, title: str | None = None) -> Figure:
     """RMS damping error over sqrt(CRB) against the column count: a panel per (mode, SNR).
 
     Parameters
     ----------
     summary : DataFrame
         ``summary.csv`` of a run (needs ``efficiency_damping``).
-    stem : Path
-        Output path without suffix; ``.png`` and ``.pdf`` are written.
+    title : str, optional
     """
     snrs = list(dict.fromkeys(summary.snr_db))
     modes = sorted(summary["mode"].unique())
     methods = list(dict.fromkeys(summary.method))
-    fig, axes = plt.subplots(len(modes), len(snrs), figsize=(3.6 * len(snrs), 3.0 * len(modes)),
-                             squeeze=False, sharex=True, constrained_layout=True)
+    fig = Figure(figsize=(3.6 * len(snrs), 3.0 * len(modes)), layout="constrained")
+    axes = fig.subplots(len(modes), len(snrs), squeeze=False, sharex=True)
     for r, mode in enumerate(modes):
         for c, snr in enumerate(snrs):
             ax = axes[r][c]
@@ -154,12 +157,13 @@ def plot_efficiency(summary: pd.DataFrame, stem: Path, title: str | None = None)
     axes[0][0].legend(fontsize=8)
     if title:
         fig.suptitle(title)
-    return _save(fig, Path(stem))
+    return fig
 
 
-def plot_singular_values(values: dict, order: int, path: Path) -> Path:
+def plot_singular_values(values: dict, order: int) -> Figure:
     """Singular values of each channel's Hankel matrix (log scale) with the order marked."""
-    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    fig = Figure(figsize=(6, 4), layout="constrained")
+    ax = fig.subplots()
     for k, (name, sv) in enumerate(values.items()):
         idx = range(1, len(sv) + 1)
         ax.semilogy(idx, sv, "o-", markersize=3, color=_COLOURS[k % 6], label=str(name))
@@ -169,7 +173,4 @@ def plot_singular_values(values: dict, order: int, path: Path) -> Path:
     ax.set_ylabel("singular value (units of y)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    path = Path(path)
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    return path
+    return fig

@@ -1,30 +1,43 @@
-"""Run directories: per-unit work files, tidy tables and the manifest, all written atomically.
+"""Run directories: the one owner of their layout, for writing (:class:`RunStore`) and reading
+(:func:`read_run`).
 
 Layout of a run directory::
 
-    manifest.json      resolved config, study hash, seed, versions, git commit, times, status
-    summary.csv        one row per (snr_db, columns, method, mode)
-    differences.csv    one row per (snr_db, columns, mode, method): method - reference, with CIs
-    trends.csv         slopes and averages of each difference across column counts, with CIs
-    claims.csv         the Note's claims judged on the tables (``mstd-bench verify``)
-    fig1.png/pdf       rendered from differences.csv by :mod:`bench.plotting`
-    chunks/*.npz       per-realisation estimates of each finished work unit (resume; not committed)
+    manifest.json        resolved config, study hash, seed, versions, git commit, times, status,
+                         and ``outputs``: every file the tool wrote here (with row counts)
+    summary.csv          one row per (snr_db, columns, method, mode)
+    differences.csv      one row per (snr_db, columns, mode, method): method - reference, with CIs
+    trends.csv           slopes and averages of each difference across column counts, with CIs
+    claims.csv           the Note's claims judged on the tables (``mstd-bench verify``)
+    *.png, *.pdf         figures rendered from the tables by :mod:`bench.plotting`
+    chunks/*.npz         per-realisation estimates of each finished work unit (resume)
+    .mstd-bench.lock     held (``flock``) by the one process writing the directory
 
-Every file is written to a temporary name in the same directory and renamed into place, so an
-interrupted run never leaves a half-written file. Work is keyed by the study hash
-(:meth:`bench.config.Config.study_hash`, which includes the format version): work of another
-study is never mixed in.
+The directory is the user's: the tool writes only these names, refuses a non-empty directory
+that holds no manifest of its own, and ``--force`` removes only what an earlier manifest lists as
+written by the tool (and work-unit files in ``chunks/``), never another file. One process writes a
+directory at a time. Every file is written atomically (:func:`bench.files.atomic_write`), and the
+manifest's ``status`` is ``running`` while a run works, then ``complete``, ``interrupted`` or
+``failed``. Work is keyed by the study hash (:meth:`bench.config.Config.study_hash`, which
+includes the format and kernel versions): work of another study is never mixed in, and a damaged
+work file is recomputed.
 """
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
+import errno
+import io
 import json
 import os
 import platform
-import shutil
+import re
+import socket
 import subprocess
-import tempfile
+import zipfile
+import zlib
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -33,6 +46,8 @@ import numpy as np
 import pandas as pd
 
 from .config import FORMAT_VERSION, Config
+from .errors import UserError
+from .files import ReadError, atomic_text, atomic_write, creatable, read_bounded
 from .sweep import UnitResult, WorkUnit
 
 MANIFEST = "manifest.json"
@@ -40,36 +55,38 @@ SUMMARY = "summary.csv"
 DIFFERENCES = "differences.csv"
 TRENDS = "trends.csv"
 CLAIMS = "claims.csv"
+TABLES = (SUMMARY, DIFFERENCES, TRENDS, CLAIMS)
 CHUNKS = "chunks"
+LOCK = ".mstd-bench.lock"
+#: What a manifest written before ``outputs`` were recorded implies the tool wrote.
+_LEGACY_OUTPUTS = TABLES + ("fig1.png", "fig1.pdf", "efficiency.png", "efficiency.pdf")
+_MANIFEST_LIMIT = 64 * 2**20
+_TABLE_LIMIT = 4 * 2**30
+#: Columns of the tables that hold text; every other column is numeric.
+TEXT_COLUMNS = frozenset({"method", "reference", "quantity", "statistic", "claim", "part",
+                          "verdict", "rule", "reason", "text"})
+#: Columns a table must have to be read (its key and what every reader uses).
+REQUIRED_COLUMNS = {
+    SUMMARY: ("snr_db", "columns", "method", "mode", "realisations", "failures"),
+    DIFFERENCES: ("snr_db", "columns", "mode", "method", "reference", "paired"),
+    TRENDS: ("snr_db", "mode", "method", "reference", "quantity", "statistic", "estimate", "se",
+             "ci_low", "ci_high"),
+    CLAIMS: ("claim", "part", "verdict"),
+}
+#: A work file of this tool in ``chunks/``: finished (``KEY.npz``) or being written
+#: (``.KEY.npz.*.tmp``, see :func:`bench.files.atomic_write`).
+_CHUNK_FILE = re.compile(rf"(?P<tmp>\.)?{WorkUnit.KEY_PATTERN}\.npz(?(tmp)\.[^/]+\.tmp)")
 _PACKAGES = ("mstd-bench", "numpy", "scipy", "pandas", "matplotlib", "joblib", "threadpoolctl",
              "typer")
 
 
-class StoreError(RuntimeError):
+class StoreError(UserError):
     """A run directory cannot be used as asked. ``str()`` is the one-line user message."""
 
 
 def utc_now() -> str:
     """The current UTC time, ISO 8601 to the second."""
     return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
-
-
-def atomic_write(path: Path, write) -> None:
-    """Call ``write(tmp_path)`` then rename the temporary file onto ``path``."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically."""
-    atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
 
 
 def write_csv(path: Path, table: pd.DataFrame) -> None:
@@ -110,8 +127,241 @@ def git_state() -> dict[str, Any]:
     return {"commit": commit, "dirty": dirty}
 
 
+# --------------------------------------------------------------------------- the lock
+
+
+def _holder_text(path: Path) -> str:
+    """Who holds a lock file, from what it wrote into it."""
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+        return (f"pid {info['pid']} on {info['host']}, since {info['since']}: "
+                f"{info.get('command') or 'mstd-bench'}")
+    except (OSError, ValueError, KeyError, TypeError):
+        return "another mstd-bench process"
+
+
+def lock_holder(root: Path) -> str | None:
+    """Who holds ``root``'s lock, or ``None`` when no process does (nothing is created)."""
+    import fcntl
+
+    path = Path(root) / LOCK
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except OSError:
+        return _holder_text(path)
+    finally:
+        os.close(fd)
+    return None
+
+
+class RunLock:
+    """An exclusive ``flock`` on ``root/.mstd-bench.lock``, released on :meth:`release` or exit.
+
+    The kernel drops the lock when the holding process dies, however it dies, so a killed run
+    never leaves its directory locked.
+    """
+
+    def __init__(self, root: Path, command: str | None):
+        import fcntl
+
+        self.path = Path(root) / LOCK
+        fh = open(self.path, "a+", encoding="utf-8")  # noqa: SIM115 (held until release)
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            fh.close()
+            if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                raise
+            raise StoreError(f"{root} is in use by {_holder_text(self.path)}; wait for it to "
+                             "finish or choose another --out") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(),
+                             "since": utc_now(), "command": command}))
+        fh.flush()
+        self._fh = fh
+
+    def release(self) -> None:
+        """Give the lock up (idempotent)."""
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def _manifest_of(root: Path) -> dict[str, Any] | None:
+    """The manifest in ``root``, ``None`` if there is none; :class:`StoreError` if damaged."""
+    path = root / MANIFEST
+    if not path.exists() and not path.is_symlink():
+        return None
+    try:
+        text = read_bounded(path, _MANIFEST_LIMIT).decode("utf-8")
+        doc = json.loads(text)
+    except ReadError as exc:
+        raise StoreError(f"{path} {exc.reason}: the run directory is damaged") from None
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise StoreError(f"{path} is not valid JSON ({exc.__class__.__name__}): the run "
+                         "directory is damaged") from None
+    if not isinstance(doc, dict):
+        raise StoreError(f"{path} holds a JSON {type(doc).__name__}, not an object: the run "
+                         "directory is damaged")
+    for key, kind in (("format_version", int), ("study_hash", str), ("status", str),
+                      ("config", dict)):
+        if not isinstance(doc.get(key), kind):
+            raise StoreError(f"{path}: {key} = {doc.get(key)!r} is missing or not a "
+                             f"{kind.__name__}: the run directory is damaged")
+    return doc
+
+
+def _unfinished(root: Path, manifest: dict[str, Any]) -> str:
+    """Why a run directory whose manifest does not say ``complete`` cannot be read."""
+    status = manifest.get("status")
+    command = manifest.get("command") or "the same mstd-bench run command"
+    if status == "running":
+        holder = lock_holder(root)
+        if holder is not None:
+            return f"{root} is still being written by {holder}"
+        return (f"{root} holds an unfinished run (status 'running', but no process is writing "
+                f"it: it was killed); re-run `{command}` to finish it")
+    if status in ("interrupted", "failed"):
+        why = f": {manifest['error']}" if manifest.get("error") else ""
+        return (f"{root} holds an unfinished run (status {status!r}{why}); re-run `{command}` "
+                "to finish it")
+    return f"{root}/{MANIFEST}: status = {status!r} is not one this tool writes"
+
+
+def _parse_table(path: Path, name: str) -> pd.DataFrame:
+    try:
+        raw = read_bounded(path, _TABLE_LIMIT)
+    except ReadError as exc:
+        raise StoreError(f"{path} {exc.reason}") from None
+    try:
+        frame = pd.read_csv(io.BytesIO(raw), dtype={c: str for c in TEXT_COLUMNS})
+    except pd.errors.EmptyDataError:
+        raise StoreError(f"{path} is empty (no header): the run directory is damaged") from None
+    except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
+        raise StoreError(f"{path} is not a readable CSV table ({first})") from None
+    missing = [c for c in REQUIRED_COLUMNS.get(name, ()) if c not in frame]
+    if missing:
+        raise StoreError(f"{path} lacks the column(s) {', '.join(missing)}")
+    for col in frame.columns:
+        if col in TEXT_COLUMNS or pd.api.types.is_numeric_dtype(frame[col]):
+            continue
+        values = pd.to_numeric(frame[col], errors="coerce")
+        bad = np.flatnonzero(values.isna() & frame[col].notna())
+        if bad.size:
+            i = int(bad[0])
+            raise StoreError(f"{path}: row {i + 2}, column {col!r}: {frame[col].iloc[i]!r} is "
+                             "not a number")
+        frame[col] = values
+    return frame
+
+
+@dataclass
+class Run:
+    """A finished run directory, as read by :func:`read_run`.
+
+    Attributes
+    ----------
+    root : Path
+    manifest : dict
+        The validated manifest (``config`` is the resolved config as plain data).
+    """
+
+    root: Path
+    manifest: dict[str, Any]
+    _tables: dict[str, pd.DataFrame] = field(default_factory=dict, repr=False)
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """The resolved config as recorded (plain data)."""
+        return self.manifest["config"]
+
+    def title(self) -> str:
+        """A figure title: study, realisations, seed, frequency reading."""
+        try:
+            cfg = self.config
+            return (f"{cfg['name']}: {cfg['sweep']['realisations']} realisations, seed "
+                    f"{self.manifest['seed']}, frequencies read as "
+                    f"{cfg['signal']['frequency_unit']}")
+        except (KeyError, TypeError):
+            return self.root.name
+
+    def has(self, name: str) -> bool:
+        """Whether the run wrote table ``name``."""
+        outputs = self.manifest.get("outputs")
+        if isinstance(outputs, dict):
+            return name in outputs
+        return (self.root / name).exists()
+
+    def table(self, name: str) -> pd.DataFrame:
+        """Table ``name`` (e.g. ``SUMMARY``), checked; :class:`StoreError` when damaged.
+
+        The checks: a readable regular file with a header, the table's required columns,
+        numbers in every numeric column, and as many rows as the manifest records (a truncated
+        or header-only table is refused).
+        """
+        if name in self._tables:
+            return self._tables[name]
+        path = self.root / name
+        if not self.has(name) or not (path.exists() or path.is_symlink()):
+            raise StoreError(f"{path} not found: {self.root} is not a finished run of this "
+                             "tool, or the table was removed")
+        frame = _parse_table(path, name)
+        outputs = self.manifest.get("outputs")
+        rows = outputs.get(name, {}).get("rows") if isinstance(outputs, dict) else None
+        if isinstance(rows, int) and len(frame) != rows:
+            raise StoreError(f"{path} has {len(frame)} rows where the manifest records {rows}: "
+                             "it was truncated or edited; re-run to regenerate it")
+        if not len(frame) and name in (SUMMARY,):
+            raise StoreError(f"{path} has a header but no rows: the run directory is damaged")
+        self._tables[name] = frame
+        return frame
+
+
+def read_run(root: str | Path) -> Run:
+    """Open a finished run directory for reading; nothing in it is changed.
+
+    Raises
+    ------
+    StoreError
+        When ``root`` is not a directory, holds no manifest or a damaged one, holds another
+        format version, or holds a run that is not complete (still running, interrupted,
+        killed or failed), each with a message that says which and what to do.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        what = "does not exist" if not root.exists() else "is not a directory"
+        raise StoreError(f"{root} {what}: expected a run directory")
+    manifest = _manifest_of(root)
+    if manifest is None:
+        raise StoreError(f"{root} holds no {MANIFEST}: it is not a run directory of this tool")
+    if manifest["format_version"] != FORMAT_VERSION:
+        raise StoreError(f"{root} was written in format version {manifest['format_version']}; "
+                         f"this version of mstd-bench reads {FORMAT_VERSION}: re-run its study")
+    if manifest["status"] != "complete":
+        raise StoreError(_unfinished(root, manifest))
+    return Run(root, manifest)
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _regular_or_absent(path: Path, what: str) -> None:
+    if (path.exists() or path.is_symlink()) and not path.is_file():
+        kind = "is a directory" if path.is_dir() else "is not a regular file"
+        raise StoreError(f"{path} {kind}: {what} cannot be written there")
+
+
 class RunStore:
-    """A run directory for one study.
+    """Writes one study's run directory.
 
     Parameters
     ----------
@@ -125,24 +375,51 @@ class RunStore:
         self.root = Path(root)
         self.config = config
         self.hash = config.study_hash()
+        self.manifest: dict[str, Any] = {}
+        self.damaged: list[str] = []
+        self._lock: RunLock | None = None
 
     @property
     def chunk_dir(self) -> Path:
         return self.root / CHUNKS
 
-    def existing_manifest(self) -> dict[str, Any] | None:
-        """The manifest already in the directory, if any (unparseable counts as foreign)."""
-        path = self.root / MANIFEST
-        if not path.exists():
+    # ---------------------------------------------------------------- opening
+
+    def _check_paths(self, outputs: tuple[str, ...]) -> dict[str, Any] | None:
+        """Every check that can be made without writing; returns the existing manifest."""
+        root = self.root
+        if root.exists() or root.is_symlink():
+            if not root.is_dir():
+                raise StoreError(f"--out {root} exists and is not a directory")
+            if not os.access(root, os.W_OK | os.X_OK):
+                raise StoreError(f"--out {root} is not writable")
+        else:
+            problem = creatable(root)
+            if problem:
+                raise StoreError(f"--out {root}: {problem}")
             return None
-        try:
-            return json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            return {}
+        old = _manifest_of(root)
+        if old is None:
+            others = sorted(p.name for p in root.iterdir() if p.name != LOCK)
+            if others:
+                shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
+                raise StoreError(
+                    f"--out {root} is not empty ({shown}) and holds no {MANIFEST} of this tool: "
+                    "choose a new or empty directory (the tool never writes into one it did "
+                    "not make a run directory)")
+        for name in (MANIFEST, *outputs):
+            _regular_or_absent(root / name, name)
+        if (self.chunk_dir.exists() or self.chunk_dir.is_symlink()) \
+                and not self.chunk_dir.is_dir():
+            raise StoreError(f"{self.chunk_dir} is not a directory: work files cannot be "
+                             "stored there")
+        return old
 
     def open(self, force: bool = False, command: str | None = None,
-             replace_finished: bool = False) -> dict[str, Any]:
-        """Prepare the directory for this study and record the manifest before any work.
+             replace_finished: bool = False, outputs: tuple[str, ...] = TABLES) -> dict[str, Any]:
+        """Lock the directory for this study and record the manifest before any work.
+
+        ``outputs`` are the names the run will write: each must be a regular file or absent.
 
         ``replace_finished`` starts afresh over a *finished* run of another study or version
         (there is nothing to resume: its tables are what this run regenerates), as
@@ -151,54 +428,96 @@ class RunStore:
         Raises
         ------
         StoreError
-            When the directory holds results of another study or format version and ``force``
-            is false.
+            Before anything is written, when the directory cannot be made, is another
+            process's, is not empty and holds no manifest, holds a damaged manifest, or holds
+            results of another study or format version and ``force`` is false.
         """
-        if self.root.exists() and not self.root.is_dir():
-            raise StoreError(f"--out {self.root} exists and is not a directory")
-        old = self.existing_manifest()
-        foreign = old is not None and (
-            old.get("study_hash") != self.hash or old.get("format_version") != FORMAT_VERSION
-        )
-        if self.root.exists() and old is None and any(self.chunk_dir.glob("*.npz")):
-            foreign = True
-        if foreign and replace_finished and (old or {}).get("status") == "complete":
-            force = True
-        if foreign and not force:
-            raise StoreError(
-                f"{self.root} holds results of another study or format version "
-                f"(hash {(old or {}).get('study_hash')!r}, this study {self.hash!r}); "
-                "choose another --out or pass --force to start afresh"
-            )
+        self._check_paths(outputs)
         self.root.mkdir(parents=True, exist_ok=True)
-        if foreign or force:
-            shutil.rmtree(self.chunk_dir, ignore_errors=True)
-            for name in (SUMMARY, DIFFERENCES, TRENDS, CLAIMS):
-                (self.root / name).unlink(missing_ok=True)
-        self.chunk_dir.mkdir(exist_ok=True)
-        for stale in self.chunk_dir.glob(".*.tmp"):  # left by a killed run; never complete
-            stale.unlink(missing_ok=True)
-        resumable = sum(1 for _ in self.chunk_dir.glob("*.npz"))
-        manifest = {
-            "format_version": FORMAT_VERSION,
-            "study_hash": self.hash,
-            "name": self.config.name,
-            "seed": self.config.sweep.seed,
-            "config": self.config.to_dict(),
-            "versions": versions(),
-            "git": git_state(),
-            "command": command,
-            "first_started_utc": (old or {}).get("first_started_utc") if resumable else None,
-            "started_utc": utc_now(),
-            "finished_utc": None,
-            "status": "running",
-        }
-        manifest["first_started_utc"] = manifest["first_started_utc"] or manifest["started_utc"]
-        self.write_manifest(manifest)
-        return manifest
+        self._lock = RunLock(self.root, command)
+        try:
+            old = self._check_paths(outputs)  # again, now that no other process can change it
+            foreign = old is not None and (old["study_hash"] != self.hash
+                                           or old["format_version"] != FORMAT_VERSION)
+            if foreign and replace_finished and old.get("status") == "complete":
+                force = True
+            if foreign and not force:
+                raise StoreError(
+                    f"{self.root} holds results of another study or format version "
+                    f"(hash {old['study_hash']!r}, this study {self.hash!r}); choose another "
+                    "--out or pass --force to replace them")
+            if old is not None and (foreign or force):
+                self._remove_outputs(old)
+                old = None
+            self.chunk_dir.mkdir(exist_ok=True)
+            for p in self.chunk_dir.iterdir():  # left by a killed run: never complete
+                if p.name.startswith(".") and _CHUNK_FILE.fullmatch(p.name) and p.is_file():
+                    p.unlink(missing_ok=True)
+            resumable = any(_CHUNK_FILE.fullmatch(p.name) for p in self.chunk_dir.iterdir()
+                            if not p.name.startswith("."))
+            outputs = (old or {}).get("outputs")
+            self.manifest = {
+                "format_version": FORMAT_VERSION,
+                "study_hash": self.hash,
+                "name": self.config.name,
+                "seed": self.config.sweep.seed,
+                "config": self.config.to_dict(),
+                "versions": versions(),
+                "git": git_state(),
+                "command": command,
+                "first_started_utc": (old or {}).get("first_started_utc") if resumable else None,
+                "started_utc": utc_now(),
+                "finished_utc": None,
+                "status": "running",
+                "outputs": outputs if isinstance(outputs, dict) else {},
+            }
+            self.manifest["first_started_utc"] = (self.manifest["first_started_utc"]
+                                                  or self.manifest["started_utc"])
+            self.write_manifest()
+        except BaseException:
+            self.release()
+            raise
+        return self.manifest
 
-    def write_manifest(self, manifest: dict[str, Any]) -> None:
-        atomic_text(self.root / MANIFEST, json.dumps(manifest, indent=2, sort_keys=False) + "\n")
+    def _remove_outputs(self, old: dict[str, Any]) -> None:
+        """Remove what ``old`` (a manifest of this tool) says the tool wrote, and work files."""
+        listed = old.get("outputs")
+        names = list(listed) if isinstance(listed, dict) else list(_LEGACY_OUTPUTS)
+        for name in names + [MANIFEST]:
+            path = self.root / str(name)
+            # only plain names in this directory, and only regular files
+            if (isinstance(name, str) and name == Path(name).name and not name.startswith(".")
+                    and path.is_file() and not path.is_symlink()):
+                path.unlink()
+        if self.chunk_dir.is_dir():
+            for p in self.chunk_dir.iterdir():
+                if _CHUNK_FILE.fullmatch(p.name) and p.is_file() and not p.is_symlink():
+                    p.unlink()
+            with contextlib.suppress(OSError):
+                self.chunk_dir.rmdir()  # only if nothing else is left in it
+
+    def release(self) -> None:
+        """Give up the directory's lock (idempotent)."""
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+
+    # ---------------------------------------------------------------- writing
+
+    def write_manifest(self) -> None:
+        atomic_text(self.root / MANIFEST, json.dumps(self.manifest, indent=2) + "\n")
+
+    def record(self, name: str, rows: int | None = None) -> None:
+        """Note in the manifest (written later) that the tool wrote ``name``."""
+        self.manifest.setdefault("outputs", {})[name] = {} if rows is None else {"rows": rows}
+
+    def finish(self, status: str, **fields: Any) -> None:
+        """Record the run's end (``complete``, ``interrupted`` or ``failed``) and unlock."""
+        self.manifest.update(status=status, finished_utc=utc_now(), **fields)
+        try:
+            self.write_manifest()
+        finally:
+            self.release()
 
     def _chunk_path(self, unit: WorkUnit) -> Path:
         return self.chunk_dir / f"{unit.key}.npz"
@@ -211,20 +530,61 @@ class RunStore:
                          study_hash=np.array(self.hash))
         atomic_write(self._chunk_path(res.unit), write)
 
-    def load_unit(self, unit: WorkUnit) -> UnitResult | None:
-        """A stored unit of this study, or ``None`` when absent, unreadable or foreign."""
+    def load_unit(self, unit: WorkUnit, shape: tuple[int, ...]) -> UnitResult | None:
+        """A stored unit of this study, or ``None`` when absent, foreign or damaged.
+
+        A damaged file (truncated, a bad CRC, not an archive, arrays of the wrong shape) is
+        treated as missing, so its unit is recomputed; its name is added to :attr:`damaged`.
+        """
         path = self._chunk_path(unit)
         if not path.exists():
             return None
         try:
-            with np.load(path) as z:
+            raw = path.read_bytes()
+            with zipfile.ZipFile(io.BytesIO(raw)) as zf:
+                # numpy reads each array's bytes without reaching the end of the member,
+                # where zipfile would check its CRC: check every member's here
+                if zf.testzip() is not None:
+                    raise ValueError("bad CRC")
+            with np.load(io.BytesIO(raw), allow_pickle=False) as z:
                 if str(z["study_hash"]) != self.hash:
                     return None
-                return UnitResult(unit, z["damping"].copy(), z["frequency_hz"].copy())
-        except (OSError, ValueError, KeyError, EOFError):
+                damping, freq = z["damping"], z["frequency_hz"]
+            if damping.shape != shape or freq.shape != shape \
+                    or damping.dtype != np.float64 or freq.dtype != np.float64:
+                raise ValueError("wrong shape")
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error):
+            self.damaged.append(path.name)
             return None
+        return UnitResult(unit, damping, freq)
 
-    def write_tables(self, tables: dict[str, pd.DataFrame]) -> None:
-        """Write each table (file name -> frame) atomically."""
-        for name, table in tables.items():
-            write_csv(self.root / name, table)
+    def write_table(self, name: str, table: pd.DataFrame) -> None:
+        """Write one table atomically and record it."""
+        write_csv(self.root / name, table)
+        self.record(name, len(table))
+
+
+def update_outputs(run: Run, written: dict[str, int | None]) -> None:
+    """Add files just written into a finished run directory (``name -> rows``) to its manifest."""
+    outputs = run.manifest.setdefault("outputs", {})
+    for name, rows in written.items():
+        outputs[name] = {} if rows is None else {"rows": rows}
+    atomic_text(run.root / MANIFEST, json.dumps(run.manifest, indent=2) + "\n")
+
+
+@contextlib.contextmanager
+def locked(run: Run, command: str | None):
+    """Hold ``run``'s lock while a command writes into the finished run directory."""
+    lock = RunLock(run.root, command)
+    try:
+        # the run may have been replaced between reading and locking
+        if _manifest_of(run.root) != run.manifest:
+            raise StoreError(f"{run.root} changed while it was being read; try again")
+        yield run
+    finally:
+        lock.release()
+
+
+__all__ = ["CHUNKS", "CLAIMS", "DIFFERENCES", "LOCK", "MANIFEST", "SUMMARY", "TABLES", "TRENDS",
+           "Run", "RunLock", "RunStore", "StoreError", "git_state", "lock_holder", "locked",
+           "read_run", "update_outputs", "utc_now", "versions", "write_csv"]

@@ -11,20 +11,24 @@ No file I/O and no plotting here: a caller passes ``on_unit`` to store units as 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import threading
+import time
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from joblib import Parallel, delayed
+from joblib import Parallel, delayed, parallel_config
 from threadpoolctl import threadpool_limits
 
 from . import signals
-from .config import Config
+from .config import Config, ConfigError
+from .errors import UserError
 from .kernels import assign_to_modes, continuous_poles, estimate_poles, frequency_damping
+from .kernels.memory import human, records_bytes, working_bytes
 
 
 @dataclass(frozen=True)
@@ -34,6 +38,9 @@ class WorkUnit:
     columns: int
     start: int
     stop: int
+
+    #: A regular expression every :attr:`key` matches.
+    KEY_PATTERN = r"c\d{5,}_k\d{8,}-\d{8,}"
 
     @property
     def key(self) -> str:
@@ -107,77 +114,240 @@ def run_unit(config: Config, unit: WorkUnit) -> UnitResult:
 
 
 BACKENDS = ("loky", "dask")
+#: How often a worker checks that the process that started it is alive (s).
+_PARENT_POLL = 0.25
+
+
+class BackendError(UserError):
+    """A backend cannot be used as asked (bad or unreachable scheduler, missing package)."""
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on (its affinity mask where the platform has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _die_with_parent(parent: int) -> None:
+    """Worker initializer: exit as soon as ``parent`` (the process that started us) is gone.
+
+    A parent killed by SIGKILL (a CI timeout, an out-of-memory kill) cannot stop its pool;
+    without this its workers would idle for minutes, holding the terminal's output open.
+    """
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(_PARENT_POLL)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="mstd-bench-parent-watch", daemon=True).start()
+
+
+@contextlib.contextmanager
+def _workers_ignore_sigint():
+    """Processes started meanwhile ignore SIGINT, so that only this process handles Ctrl-C.
+
+    Ctrl-C goes to the whole process group: a worker caught in its start-up would print a
+    traceback, and workers that stop on their own race the parent's shutdown. An ignored
+    signal stays ignored across fork and exec, so workers started while SIGINT is ignored
+    leave Ctrl-C to the parent, which stops the pool. A Ctrl-C during the start-up itself
+    (a fraction of a second, once per process) is not seen: the run goes on, and the next
+    Ctrl-C stops it. (Blocking SIGINT instead would not help: loky's workers unblock it at
+    start-up, and numpy's BLAS threads in the parent would take and drop it.)
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread may set signal handlers (and receives SIGINT)
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def start_workers(jobs: int) -> None:
-    """Start (or reuse) the pool of ``jobs`` local worker processes, ignoring SIGINT.
+    """Start (or reuse) the pool of ``jobs`` local worker processes.
 
-    Ctrl-C goes to the whole process group: a worker caught in its start-up would print a
-    traceback, and workers that stop on their own race the parent's shutdown. Workers started
-    while the parent ignores SIGINT inherit that (an ignored signal stays ignored across exec),
-    so only the parent handles Ctrl-C and it stops the pool. A Ctrl-C during the start-up
-    itself (well under a second) is therefore not seen.
+    The workers ignore SIGINT (see :func:`_workers_ignore_sigint`) and exit when this process
+    dies (see :func:`_die_with_parent`).
     """
-    main = threading.current_thread() is threading.main_thread()  # only it may set handlers
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
-    try:
+    with _workers_ignore_sigint(), _pool_config():
         Parallel(n_jobs=jobs)(delayed(os.getpid)() for _ in range(jobs))
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, previous)
 
 
-def execute(
-    config: Config,
-    units: Iterable[WorkUnit],
-    jobs: int,
-    on_unit: Callable[[UnitResult], None],
-    backend: str = "loky",
-    scheduler: str | None = None,
-) -> None:
-    """Run ``units``, calling ``on_unit`` in the parent as each finishes.
+def _pool_config():
+    return parallel_config(backend="loky", initializer=_die_with_parent,
+                           initargs=(os.getpid(),))
+
+
+class LocalBackend:
+    """Work units on ``workers`` local processes (in this process for one).
 
     Parameters
     ----------
     jobs : int
-        Local worker processes (``loky``); with ``dask`` the cluster's workers are used.
-    backend : {"loky", "dask"}
-        ``dask`` runs the units on the Dask cluster at ``scheduler`` through joblib's Dask
-        backend (needs ``dask[distributed]``); results are identical to a local run.
+        Worker processes asked for; capped at the CPUs available and at ``units`` (a worker
+        beyond either would only cost memory). :attr:`note` says when the cap applied.
+    units : int
+        Work units the run has.
     """
-    units = list(units)
-    if not units:
-        return
-    if backend == "dask":
-        from dask.distributed import Client
-        from joblib import parallel_config
 
-        with Client(scheduler) as client, parallel_config(backend="dask", client=client):
+    name = "loky"
+
+    def __init__(self, jobs: int, units: int):
+        cpus = available_cpus()
+        self.workers = max(1, min(jobs, cpus, units))
+        self.note = None
+        if jobs > cpus:
+            self.note = (f"--jobs {jobs} is more than the {cpus} CPUs available: using "
+                         f"{self.workers} worker process(es)")
+
+    def run(self, config: Config, units: list[WorkUnit],
+            on_unit: Callable[[UnitResult], None]) -> None:
+        if self.workers == 1 or len(units) <= 1:
+            for u in units:
+                on_unit(run_unit(config, u))
+            return
+        start_workers(self.workers)
+        with warnings.catch_warnings(), _pool_config():
+            # on Ctrl-C joblib warns that queued units were cancelled: the caller reports that
+            warnings.filterwarnings("ignore", message=".*tasks which were still being processed")
+            # one unit per dispatch: units are coarse (0.1 s and up) and come costliest first,
+            # and joblib's automatic batching would undo that order and leave a worker idle
+            parallel = Parallel(n_jobs=self.workers, return_as="generator_unordered",
+                                batch_size=1)
+            try:
+                for res in parallel(delayed(run_unit)(config, u) for u in units):
+                    on_unit(res)
+            except KeyboardInterrupt:
+                # stop the worker pool before exiting so that its resource tracker has nothing
+                # left to report as leaked
+                from joblib.externals.loky import get_reusable_executor
+
+                get_reusable_executor().shutdown(wait=True, kill_workers=True)
+                raise
+
+    def close(self) -> None:
+        """Nothing to release: the pool is reused by later runs in this process."""
+
+
+_DASK_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+
+
+class DaskBackend:
+    """Work units on the Dask cluster whose scheduler is at ``address``.
+
+    The address is checked and the scheduler connected to on construction, so that an
+    unusable one is refused before the run directory is touched.
+
+    Raises
+    ------
+    BackendError
+        When dask.distributed is not installed, the address is malformed, or the scheduler
+        does not answer within ``timeout`` seconds.
+    """
+
+    name = "dask"
+
+    def __init__(self, address: str, timeout: float = 10.0):
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise BackendError("--backend dask needs dask[distributed]: pip install "
+                               "'mstd-bench[dask]'") from None
+        scheme, _, rest = address.rpartition("://")
+        scheme = scheme or "tcp"
+        host, _, port = rest.rpartition(":")
+        ok = scheme in _DASK_SCHEMES and bool(rest.strip()) and not any(c.isspace() for c in rest)
+        if ok and scheme in ("tcp", "tls", "ws", "wss"):
+            ok = bool(host) and port.isdigit() and 0 < int(port) < 65536
+        if not ok:
+            raise BackendError(f"--scheduler = {address!r}: expected a Dask scheduler address "
+                               "such as tcp://HOST:PORT")
+        try:
+            self.client = Client(address, timeout=timeout)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise BackendError(f"--scheduler = {address!r}: cannot connect to a Dask scheduler "
+                               f"there within {timeout:g} s ({exc.__class__.__name__})") from None
+        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+        self.note = None
+
+    def run(self, config: Config, units: list[WorkUnit],
+            on_unit: Callable[[UnitResult], None]) -> None:
+        with parallel_config(backend="dask", client=self.client):
             parallel = Parallel(n_jobs=-1, return_as="generator_unordered")
             for res in parallel(delayed(run_unit)(config, u) for u in units):
                 on_unit(res)
-        return
-    if jobs == 1:
-        for u in units:
-            on_unit(run_unit(config, u))
-        return
-    start_workers(jobs)
-    # one unit per dispatch: units are coarse (0.1 s and up) and come costliest first, and
-    # joblib's automatic batching would undo that order and leave one worker idle at the end
-    parallel = Parallel(n_jobs=jobs, return_as="generator_unordered", batch_size=1)
-    with warnings.catch_warnings():
-        # on Ctrl-C joblib warns that queued units were cancelled: the caller reports that
-        warnings.filterwarnings("ignore", message=".*tasks which were still being processed")
-        try:
-            for res in parallel(delayed(run_unit)(config, u) for u in units):
-                on_unit(res)
-        except KeyboardInterrupt:
-            # stop the worker pool before exiting so that its resource tracker has nothing
-            # left to report as leaked
-            from joblib.externals.loky import get_reusable_executor
 
-            get_reusable_executor().shutdown(wait=True, kill_workers=True)
-            raise
+    def close(self) -> None:
+        self.client.close()
+
+
+def execute(config: Config, units: Iterable[WorkUnit], jobs: int,
+            on_unit: Callable[[UnitResult], None]) -> None:
+    """Run ``units`` on ``jobs`` local workers, calling ``on_unit`` in the parent as each ends."""
+    units = list(units)
+    LocalBackend(jobs, len(units)).run(config, units, on_unit)
+
+
+def available_memory() -> int:
+    """Bytes of memory this machine can give a run now (``MemAvailable``; else all of it)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        return 2**62
+
+
+#: Resident memory of one worker process before it computes anything (interpreter, numpy,
+#: scipy, pandas), counted per worker in :func:`check_memory`.
+PROCESS_BYTES = 200 * 2**20
+
+
+def unit_bytes(config: Config) -> int:
+    """Peak working memory of the costliest work unit: its records and every kernel's work."""
+    sig, est = config.signal, config.estimate
+    chunk = min(config.run.chunk, config.sweep.realisations)
+    batch = len(config.sweep.snr_db) * chunk
+    ch = sig.outputs * sig.inputs
+    work = max(working_bytes(m, est.algorithm, sig.samples, c, est.order, batch,
+                             sig.outputs, sig.inputs)
+               for m in est.methods for c in config.sweep.columns)
+    return records_bytes(batch, sig.samples, ch) + work
+
+
+def result_bytes(config: Config) -> int:
+    """Memory of the per-realisation results a run keeps (damping and frequency)."""
+    return (16 * config.sweep.realisations * len(config.sweep.columns)
+            * len(config.sweep.snr_db) * len(config.estimate.methods) * len(config.signal.modes))
+
+
+def check_memory(config: Config, workers: int, available: int | None = None) -> None:
+    """Refuse a run whose workers' units and results would not fit in memory.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``run.chunk`` (the knob that bounds a unit), with the estimate.
+    """
+    available = available_memory() if available is None else available
+    per = unit_bytes(config) + PROCESS_BYTES
+    need = workers * per + result_bytes(config)
+    if need > available:
+        raise ConfigError(
+            "run.chunk", config.run.chunk,
+            f"{workers} worker(s) would each need about {human(per)} for a work unit (the "
+            f"records and the estimators' Hankel, Gram and SVD arrays) and the results "
+            f"{human(result_bytes(config))}: {human(need)} in all, more than the "
+            f"{human(available)} of memory available; use a smaller run.chunk, fewer --jobs, "
+            "or a shorter record or column count")
 
 
 def assemble(config: Config, results: Iterable[UnitResult]) -> SweepResult:
