@@ -182,9 +182,10 @@ def test_workers_ignore_sigint_and_the_parent_keeps_its_handler():
     code = (
         "import signal\n"
         "from joblib import Parallel, delayed\n"
-        "from bench.sweep import start_workers\n"
+        "from bench.sweep import _pool_config, start_workers\n"
         "start_workers(2)\n"
-        "seen = Parallel(n_jobs=2)(delayed(signal.getsignal)(signal.SIGINT) for _ in range(8))\n"
+        "with _pool_config():\n"
+        "    seen = Parallel(n_jobs=2)(delayed(signal.getsignal)(signal.SIGINT) for _ in range(8))\n"
         "print(all(h == signal.SIG_IGN for h in seen), signal.getsignal(signal.SIGINT).__name__)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
