@@ -1,11 +1,48 @@
 """Cramér–Rao lower bounds for the modal parameters of a sum of damped sinusoids (spec §9).
 
-Every mode contributes four unknowns: amplitude ``A``, phase ``phi`` (true value 0, unknown to
-the estimators), decay ``sigma = zeta w`` and damped frequency ``wd = w sqrt(1 - zeta^2)``. With
-``t = k dt``, ``E = exp(-sigma t)``, the model is ``s(t) = sum A E sin(wd t + phi)`` and the
+SISO. Every mode contributes four unknowns: amplitude ``A``, phase ``phi`` (true value 0, unknown
+to the estimators), decay ``sigma = zeta w`` and damped frequency ``wd = w sqrt(1 - zeta^2)``.
+With ``t = k dt``, ``E = exp(-sigma t)``, the model is ``s(t) = sum A E sin(wd t + phi)`` and the
 Jacobian columns are ``dA = E sin``, ``dphi = A E cos``, ``dsigma = -t A E sin``,
 ``dwd = t A E cos``. Fisher matrix ``F = J^T J / sigma_noise^2``, covariance ``F^{-1}``, and the
 delta method maps (sigma, wd) to the damping ratio and the natural frequency.
+
+MIMO (p outputs, q inputs). The bound is that of the estimators' own model. Block-Hankel ERA and
+MSTD of order ``n = 2 * modes`` fit a real state-space realisation ``y_k = C A^k B`` (Juang and
+Pappa, 1985). With distinct poles, ``A`` is diagonalised by right and left eigenvectors
+``v_j``, ``w_j`` and ``C A^k B = sum_j (C v_j)(w_j^T B) lambda_j^k``: each pole carries the
+outer product of one output vector and one input vector, a *rank-one* complex residue ``R``. A
+residue of rank r needs the pole r times over (order 2 r for the mode), and a realisation of
+order 2 per mode has room for rank one only. A mode's conjugate pair gives
+``2 Re(R lambda^k) = Im(c b^T lambda^k)`` with ``c b^T = 2i R`` and
+``lambda^k = exp((-sigma + 1j wd) t)``, so the impulse response is, with ``c_m`` in C^p and
+``b_m`` in C^q::
+
+    y[k, o, i] = sum_m Im( c_m[o] b_m[i] exp((-sigma_m + 1j wd_m) t) ),   t = k dt,
+
+decay and damped frequency shared by every channel. :mod:`bench.signals` draws exactly this
+model, with ``c b^T = A shape participation^T`` real (phase 0). ``(c, b)`` and
+``(alpha c, b / alpha)`` give the same signal for any complex ``alpha != 0``, so ``b[j] = 1``
+is fixed at ``j = reference_input(mode)`` (the largest ``|participation|``): per mode the
+``P = 2 (p + q)`` real unknowns are ``sigma, wd``, ``Re c_o, Im c_o`` for every output and
+``Re b_i, Im b_i`` for every other input, i.e. ``p + q - 1`` complex residue unknowns. With
+``p = q = 1`` this is the SISO model (``c = A exp(i phi)``). With ``u = exp((-sigma + 1j wd) t)``
+the Jacobian of channel (o, i) is ``dsigma = Im(-t c_o b_i u)``, ``dwd = Re(t c_o b_i u)``,
+``dRe c_o = Im(b_i u)``, ``dIm c_o = Re(b_i u)``, ``dRe b_i = Im(c_o u)``,
+``dIm b_i = Re(c_o u)`` (zero in the other channels). The noise is white, Gaussian and
+independent between channels with standard deviation ``noise_sigma[o, i]``, so
+``F = sum_{k, o, i} J[k, o, i]^T J[k, o, i] / noise_sigma[o, i]^2``. The bound of (sigma, wd) does not
+depend on how the residues are parametrised (which entry of ``b`` is fixed, Cartesian or polar).
+A model giving every channel its own amplitude and phase has more unknowns and a larger bound
+(1.8 to 2 times on ``configs/mimo.toml``), which estimators exploiting the rank-one structure beat.
+
+References
+----------
+S. M. Kay, *Fundamentals of Statistical Signal Processing: Estimation Theory*, Prentice Hall,
+1993, ch. 3 (vector-parameter bound, transformation of parameters, general Gaussian case).
+
+J.-N. Juang and R. S. Pappa, "An eigensystem realization algorithm for modal parameter
+identification and model reduction", *J. Guidance, Control, and Dynamics* 8(5), 620–627, 1985.
 """
 
 from __future__ import annotations
@@ -14,7 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .signals import SignalModel
+from .signals import Mode, SignalModel
 
 
 def jacobian(model: SignalModel) -> np.ndarray:
@@ -48,64 +85,96 @@ class Bound:
     frequency_hz: np.ndarray
 
 
-def _mimo_fisher(model: SignalModel, noise_sigma: np.ndarray) -> tuple[np.ndarray, list]:
-    """Fisher matrix of a MIMO record with every channel's amplitude and phase unknown.
+def reference_input(mode: Mode, inputs: int) -> int:
+    """Input whose participation fixes the scale of ``b``: the largest ``|participation|``.
 
-    Parameters per mode: decay and damped frequency (shared by all channels), then amplitude
-    and phase of each channel where the mode appears; each channel weighted by its noise.
-    Returns the matrix and, per mode, the indices of its (decay, damped frequency) entries.
+    The first such input on ties; 0 when the mode has no participation vector (SISO).
     """
+    if mode.participation is None:
+        return 0
+    return int(np.argmax(np.abs(np.asarray(mode.participation, dtype=float))))
+
+
+def residue_factors(model: SignalModel, mode: Mode) -> tuple[np.ndarray, np.ndarray]:
+    """True rank-one residue factors ``(c, b)`` of a mode, real, shapes (outputs,), (inputs,).
+
+    ``c b^T = A shape participation^T`` with ``b[j] = 1`` at ``j = reference_input(mode)``:
+    ``c = A shape participation[j]``, ``b = participation / participation[j]``. A mode with no
+    participation at all has ``c = 0`` and ``b`` the unit vector (its bound is then NaN).
+    """
+    shape = np.ones(model.outputs) if mode.shape is None else np.asarray(mode.shape, float)
+    part = np.ones(model.inputs) if mode.participation is None else np.asarray(
+        mode.participation, float)
+    j = reference_input(mode, model.inputs)
+    if part[j] == 0.0:
+        b = np.zeros(model.inputs)
+        b[j] = 1.0
+        return np.zeros(model.outputs), b
+    return mode.amplitude * shape * part[j], part / part[j]
+
+
+def mimo_jacobian(model: SignalModel) -> np.ndarray:
+    """Analytic Jacobian of the rank-one model, shape (samples, outputs, inputs, P * modes).
+
+    ``P = 2 (outputs + inputs)``. Columns per mode, in mode order: decay sigma (1/s), damped
+    frequency wd (rad/s), then ``Re c_o, Im c_o`` for each output o, then ``Re b_i, Im b_i``
+    for each input ``i != reference_input(mode)``, all at the true values (see the module
+    docstring for the model). Unweighted: the noise enters in :func:`mimo_fisher`.
+    """
+    p, q = model.outputs, model.inputs
     t = np.arange(model.samples) * model.dt
-    w_noise = 1.0 / np.asarray(noise_sigma, dtype=float).ravel()  # per channel
-    cols, index = [], []
-    n_ch = model.outputs * model.inputs
+    blocks = []
     for mode, w in zip(model.modes, model.omega, strict=True):
         sigma, wd = mode.damping * w, w * np.sqrt(1.0 - mode.damping**2)
-        e = np.exp(-sigma * t)
-        sn, cs = np.sin(wd * t), np.cos(wd * t)
-        gains = mode.amplitude * model.channel_gains(mode).ravel()
-        # rows: channel-major blocks of N samples, each scaled by 1 / noise sigma
-        d_sigma = np.concatenate([-t * g * e * sn * wn for g, wn in zip(gains, w_noise, strict=True)])
-        d_wd = np.concatenate([t * g * e * cs * wn for g, wn in zip(gains, w_noise, strict=True)])
-        index.append((len(cols), len(cols) + 1))
-        cols += [d_sigma, d_wd]
-        for c in range(n_ch):
-            if gains[c] == 0:
-                continue
-            for wave in (e * sn, gains[c] * e * cs):
-                col = np.zeros(n_ch * model.samples)
-                col[c * model.samples:(c + 1) * model.samples] = wave * w_noise[c]
+        u = np.exp((-sigma + 1j * wd) * t)  # (N,)
+        c, b = residue_factors(model, mode)
+        r = np.outer(c, b)  # (p, q)
+        tru = (t * u)[:, None, None] * r  # t r u, (N, p, q)
+        cols = [-tru.imag, tru.real]  # d/dsigma Im(r u) = Im(-t r u); d/dwd = Re(t r u)
+        bu, cu = u[:, None] * b, u[:, None] * c  # (N, q), (N, p)
+        for o in range(p):
+            # d/dRe c_o = Im(b_i u), d/dIm c_o = Re(b_i u), in the rows of output o only
+            for part in (bu.imag, bu.real):
+                col = np.zeros((model.samples, p, q))
+                col[:, o, :] = part
                 cols.append(col)
-    j = np.column_stack(cols)
-    return j.T @ j, index
+        fixed = reference_input(mode, q)
+        for i in range(q):
+            if i == fixed:
+                continue
+            for part in (cu.imag, cu.real):
+                col = np.zeros((model.samples, p, q))
+                col[:, :, i] = part
+                cols.append(col)
+        blocks.append(np.stack(cols, axis=-1))
+    return np.concatenate(blocks, axis=-1)
 
 
-def crb(model: SignalModel, noise_sigma) -> Bound:
-    """sqrt(CRB) of each mode's damping ratio and natural frequency (Hz).
+def mimo_fisher(model: SignalModel, noise_sigma) -> np.ndarray:
+    """Fisher information of the rank-one model's parameters (layout of :func:`mimo_jacobian`).
 
-    Parameters
-    ----------
-    model : SignalModel
-        The noise-free signal (its modes' true values).
-    noise_sigma : float or ndarray
-        Standard deviation of the white Gaussian noise, in the units of ``y``; for a MIMO model
-        one per channel, shape (outputs, inputs), with every channel's amplitude and phase of
-        each mode unknown (decay and damped frequency shared).
-
-    Returns
-    -------
-    Bound
-        ``damping`` (dimensionless) and ``frequency_hz`` (Hz): the smallest standard deviation
-        any unbiased estimator can reach, with every mode's four parameters unknown. NaN
-        where the Fisher matrix is singular (a parameter is not identifiable, e.g. two
-        coincident modes or a mode whose phase advance per sample underflows) or so
-        ill-conditioned that the computed variance comes out negative.
+    ``noise_sigma`` is the noise standard deviation per channel, shape (outputs, inputs) or
+    anything that broadcasts to it (a scalar for a 1 x 1 model); channels are independent.
     """
-    if model.is_mimo:
-        f_mat, index = _mimo_fisher(model, noise_sigma)
-    else:
-        f_mat = fisher(model, float(noise_sigma))
-        index = [(4 * i + 2, 4 * i + 3) for i in range(len(model.modes))]
+    p, q = model.outputs, model.inputs
+    weights = 1.0 / np.broadcast_to(np.asarray(noise_sigma, dtype=float), (p, q))
+    j = (mimo_jacobian(model) * weights[None, :, :, None]).reshape(model.samples * p * q, -1)
+    return j.T @ j
+
+
+def mimo_crb(model: SignalModel, noise_sigma) -> Bound:
+    """sqrt(CRB) of damping and natural frequency (Hz) under the rank-one residue model.
+
+    The bound :func:`crb` returns for a MIMO model; also defined for a 1 x 1 model (where it
+    equals the SISO bound). ``noise_sigma`` as in :func:`mimo_fisher`.
+    """
+    size = 2 * (model.outputs + model.inputs)
+    index = [(size * i, size * i + 1) for i in range(len(model.modes))]
+    return _bound(model, mimo_fisher(model, noise_sigma), index)
+
+
+def _bound(model: SignalModel, f_mat: np.ndarray, index: list) -> Bound:
+    """Invert ``f_mat`` and map each mode's (sigma, wd) block to (zeta, f) by the delta method."""
     try:
         cov = np.linalg.inv(f_mat)
     except np.linalg.LinAlgError:  # exactly singular: some parameter is not identifiable
@@ -122,3 +191,39 @@ def crb(model: SignalModel, noise_sigma) -> Bound:
             zeta[i] = np.sqrt(g_zeta @ block @ g_zeta)
             freq[i] = np.sqrt(g_freq @ block @ g_freq)
     return Bound(zeta, freq)
+
+
+def crb(model: SignalModel, noise_sigma) -> Bound:
+    """sqrt(CRB) of each mode's damping ratio and natural frequency (Hz).
+
+    SISO: four unknowns per mode (amplitude, phase, decay, damped frequency). MIMO: the rank-one
+    residue model of the module docstring, per mode the decay and damped frequency shared by
+    all channels and a residue ``c b^T`` (``c`` in C^outputs, ``b`` in C^inputs, one entry of
+    ``b`` fixed to 1), the model a block-Hankel realisation of order ``2 * modes`` fits.
+
+    Parameters
+    ----------
+    model : SignalModel
+        The noise-free signal (its modes' true values).
+    noise_sigma : float or ndarray
+        Standard deviation of the white Gaussian noise, in the units of ``y``; for a MIMO model
+        one per channel, shape (outputs, inputs), channels independent.
+
+    Returns
+    -------
+    Bound
+        ``damping`` (dimensionless) and ``frequency_hz`` (Hz): the smallest standard deviation
+        any unbiased estimator of the model can reach, with all of every mode's parameters
+        unknown. NaN where the Fisher matrix is singular (a parameter is not identifiable, e.g.
+        two coincident modes, a mode with zero amplitude, or a mode whose phase advance per
+        sample underflows) or so ill-conditioned that the computed variance comes out negative.
+
+    References
+    ----------
+    S. M. Kay, *Fundamentals of Statistical Signal Processing: Estimation Theory*, 1993, ch. 3;
+    J.-N. Juang and R. S. Pappa, *J. Guidance, Control, and Dynamics* 8(5), 620–627, 1985.
+    """
+    if model.is_mimo:
+        return mimo_crb(model, noise_sigma)
+    index = [(4 * i + 2, 4 * i + 3) for i in range(len(model.modes))]
+    return _bound(model, fisher(model, float(noise_sigma)), index)

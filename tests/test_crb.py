@@ -1,11 +1,13 @@
-"""Cramér–Rao bound: analytic Jacobian, scaling, an independent parametrisation, spec values."""
+"""Cramér–Rao bound: analytic Jacobians, scaling, independent parametrisations, spec values."""
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import note_signal, study_doc
 
-from bench.config import parse_config
-from bench.crb import crb, fisher, jacobian
+from bench.config import load_config, parse_config
+from bench.crb import crb, fisher, jacobian, mimo_fisher, mimo_jacobian
 from bench.signals import Mode, SignalModel
 from bench.stats import summary_table
 from bench.sweep import run_sweep
@@ -92,3 +94,261 @@ def test_era_at_square_hankel_is_near_the_bound_at_30_db():
     s = summary_table(cfg, run_sweep(cfg, jobs=2))
     assert ((s.efficiency_damping > 1.0) & (s.efficiency_damping < 1.35)).all(), s
     assert ((s.efficiency_frequency_hz > 1.0) & (s.efficiency_frequency_hz < 1.35)).all(), s
+
+
+# --- MIMO: the rank-one residue model -------------------------------------------------------
+
+def mimo_config_signal():
+    return load_config(Path(__file__).resolve().parents[1] / "configs" / "mimo.toml").signal
+
+
+def wide_signal():
+    """3 outputs, 2 inputs, a zero in a mode shape, the largest participation on input 1."""
+    return SignalModel((Mode(1.0, 1.0, 0.03, (1.0, 0.0, -0.7), (0.5, -1.2)),
+                        Mode(0.8, 1.4, 0.02, (0.4, 1.0, 0.9), (1.0, 0.3))),
+                       0.2, 150, outputs=3, inputs=2)
+
+
+def channel_noise(sig):
+    """Unequal noise per channel, so that a wrong weighting cannot go unnoticed."""
+    return 0.1 * (1.0 + np.arange(sig.outputs * sig.inputs).reshape(sig.outputs, sig.inputs))
+
+
+def rank_one_samples(sig, theta, fixed):
+    """y[k, o, i] = sum_m Im(c_o b_i exp((-sigma + i wd) t)), written out from the parameters.
+
+    Per mode: sigma, wd, (Re c_o, Im c_o) for every output, then (Re b_i, Im b_i) for every
+    input but ``fixed[m]``, where b is 1.
+    """
+    p, q = sig.outputs, sig.inputs
+    t = np.arange(sig.samples) * sig.dt
+    y = np.zeros((sig.samples, p, q))
+    size = 2 * (p + q)
+    for m, j in enumerate(fixed):
+        th = theta[m * size:(m + 1) * size]
+        c = th[2:2 + 2 * p:2] + 1j * th[3:3 + 2 * p:2]
+        others = th[2 + 2 * p:]
+        b = np.ones(q, dtype=complex)
+        b[[i for i in range(q) if i != j]] = others[0::2] + 1j * others[1::2]
+        z = np.exp((-th[0] + 1j * th[1]) * t)
+        y += np.einsum("k,o,i->koi", z, c, b).imag
+    return y
+
+
+def rank_one_truth(sig, fixed):
+    """True parameters in the layout of ``rank_one_samples``: c b^T = A shape participation^T."""
+    rows = []
+    for mode, w, j in zip(sig.modes, sig.omega, fixed, strict=True):
+        shape, part = np.array(mode.shape), np.array(mode.participation)
+        c, b = mode.amplitude * shape * part[j], part / part[j]
+        row = [mode.damping * w, w * np.sqrt(1 - mode.damping**2)]
+        row += [v for x in c for v in (x, 0.0)]
+        row += [v for i, x in enumerate(b) if i != j for v in (x, 0.0)]
+        rows += row
+    return np.array(rows)
+
+
+def central_jacobian(fun, theta, rel=1e-6):
+    """Central differences of ``fun`` (any output shape) at ``theta``; last axis = parameter."""
+    cols = []
+    for j in range(theta.size):
+        h = rel * max(1.0, abs(theta[j]))
+        up, dn = theta.copy(), theta.copy()
+        up[j] += h
+        dn[j] -= h
+        cols.append((fun(up) - fun(dn)) / (2 * h))
+    return np.stack(cols, axis=-1)
+
+
+def weighted_fisher(jac, noise):
+    """Fisher matrix of a (samples, p, q, params) Jacobian with per-channel noise std."""
+    j = (jac / noise[None, :, :, None]).reshape(-1, jac.shape[-1])
+    return j.T @ j
+
+
+def delta_bound(sig, cov, index):
+    """sqrt of the delta-method variance of (zeta, f) from each mode's (sigma, wd) block."""
+    zeta, freq = [], []
+    for (a, b), mode, w in zip(index, sig.modes, sig.omega, strict=True):
+        s, wd = mode.damping * w, w * np.sqrt(1 - mode.damping**2)
+        blk = cov[np.ix_([a, b], [a, b])]
+        gz = np.array([wd**2 / w**3, -s * wd / w**3])
+        gf = np.array([s / w, wd / w]) / (2 * np.pi)
+        zeta.append(np.sqrt(gz @ blk @ gz))
+        freq.append(np.sqrt(gf @ blk @ gf))
+    return np.array(zeta), np.array(freq)
+
+
+def full_residue_bound(sig, noise_sigma):
+    """Oracle: every channel its own amplitude and phase per mode (decay, damped frequency shared).
+
+    The bound of a model with more unknowns than the realisation's; channels where a mode has
+    zero gain carry no amplitude or phase of it.
+    """
+    t = np.arange(sig.samples) * sig.dt
+    w_noise = 1.0 / np.asarray(noise_sigma, dtype=float).ravel()
+    cols, index = [], []
+    n_ch = sig.outputs * sig.inputs
+    for mode, w in zip(sig.modes, sig.omega, strict=True):
+        sigma, wd = mode.damping * w, w * np.sqrt(1.0 - mode.damping**2)
+        e = np.exp(-sigma * t)
+        sn, cs = np.sin(wd * t), np.cos(wd * t)
+        gains = mode.amplitude * sig.channel_gains(mode).ravel()
+        d_sigma = np.concatenate([-t * g * e * sn * wn for g, wn in zip(gains, w_noise, strict=True)])
+        d_wd = np.concatenate([t * g * e * cs * wn for g, wn in zip(gains, w_noise, strict=True)])
+        index.append((len(cols), len(cols) + 1))
+        cols += [d_sigma, d_wd]
+        for c in range(n_ch):
+            if gains[c] == 0:
+                continue
+            for wave in (e * sn, gains[c] * e * cs):
+                col = np.zeros(n_ch * sig.samples)
+                col[c * sig.samples:(c + 1) * sig.samples] = wave * w_noise[c]
+                cols.append(col)
+    j = np.column_stack(cols)
+    return delta_bound(sig, np.linalg.inv(j.T @ j), index)
+
+
+def largest_participation(sig):
+    return [int(np.argmax(np.abs(m.participation))) for m in sig.modes]
+
+
+@pytest.mark.parametrize("make", [mimo_config_signal, wide_signal])
+def test_mimo_jacobian_equals_finite_differences_of_the_rank_one_model(make):
+    sig = make()
+    fixed = largest_participation(sig)
+    theta = rank_one_truth(sig, fixed)
+    np.testing.assert_allclose(rank_one_samples(sig, theta, fixed), sig.clean(), rtol=0,
+                               atol=1e-14)  # the truth is the signal
+    fd = central_jacobian(lambda th: rank_one_samples(sig, th, fixed), theta)
+    j_an = mimo_jacobian(sig)
+    assert j_an.shape == fd.shape == (sig.samples, sig.outputs, sig.inputs, theta.size)
+    np.testing.assert_allclose(j_an, fd, rtol=0, atol=1e-8 * np.abs(j_an).max())
+    noise = channel_noise(sig)
+    f_fd = weighted_fisher(fd, noise)
+    np.testing.assert_allclose(mimo_fisher(sig, noise), f_fd, rtol=1e-6,
+                               atol=1e-8 * np.abs(f_fd).max())
+
+
+def test_mimo_bound_against_a_direct_polar_parametrisation():
+    # (zeta, w, |c_o|, arg c_o, |b_i|, arg b_i) with b fixed to 1 at the *smallest*
+    # participation instead of the largest: zeta and w are diagonal entries of F^-1, no delta
+    # method, and neither the fixed entry nor the coordinates may change the bound
+    sig = mimo_config_signal()
+    p, q = sig.outputs, sig.inputs
+    fixed = [int(np.argmin(np.abs(m.participation))) for m in sig.modes]
+    t = np.arange(sig.samples) * sig.dt
+    size = 2 * (p + q)
+
+    def y(th):
+        out = np.zeros((sig.samples, p, q))
+        for m, j in enumerate(fixed):
+            zeta, w, *rest = th[m * size:(m + 1) * size]
+            c = np.array(rest[0:2 * p:2]) * np.exp(1j * np.array(rest[1:2 * p:2]))
+            b = np.ones(q, dtype=complex)
+            b[[i for i in range(q) if i != j]] = (np.array(rest[2 * p::2])
+                                                  * np.exp(1j * np.array(rest[2 * p + 1::2])))
+            z = np.exp(w * (-zeta + 1j * np.sqrt(1 - zeta**2)) * t)
+            out += np.einsum("k,o,i->koi", z, c, b).imag
+        return out
+
+    theta = []
+    for mode, w, j in zip(sig.modes, sig.omega, fixed, strict=True):
+        part = np.array(mode.participation)
+        c, b = mode.amplitude * np.array(mode.shape) * part[j], part / part[j]
+        theta += [mode.damping, w]
+        theta += [v for x in c for v in (abs(x), np.angle(x))]
+        theta += [v for i, x in enumerate(b) if i != j for v in (abs(x), np.angle(x))]
+    theta = np.array(theta)
+    np.testing.assert_allclose(y(theta), sig.clean(), rtol=0, atol=1e-14)
+    noise = channel_noise(sig)
+    cov = np.linalg.inv(weighted_fisher(central_jacobian(y, theta, rel=1e-7), noise))
+    got = crb(sig, noise)
+    np.testing.assert_allclose(got.damping, np.sqrt(np.diag(cov)[0::size]), rtol=1e-6)
+    np.testing.assert_allclose(got.frequency_hz, np.sqrt(np.diag(cov)[1::size]) / (2 * np.pi),
+                               rtol=1e-6)
+
+
+@pytest.mark.parametrize("make", [mimo_config_signal, wide_signal])
+def test_mimo_bound_against_the_pseudo_inverse_of_the_over_parametrised_model(make):
+    # c and b both free: F has a two-dimensional null space per mode (the complex scale c ->
+    # alpha c, b -> b / alpha), and for the estimable (sigma, wd) any generalised inverse, here
+    # a column-scaled pseudo-inverse, gives the bound
+    sig = make()
+    p, q = sig.outputs, sig.inputs
+    t = np.arange(sig.samples) * sig.dt
+    size = 2 + 2 * p + 2 * q
+
+    def y(th):
+        out = np.zeros((sig.samples, p, q))
+        for m in range(len(sig.modes)):
+            s, wd, *rest = th[m * size:(m + 1) * size]
+            c = np.array(rest[0:2 * p:2]) + 1j * np.array(rest[1:2 * p:2])
+            b = np.array(rest[2 * p::2]) + 1j * np.array(rest[2 * p + 1::2])
+            out += np.einsum("k,o,i->koi", np.exp((-s + 1j * wd) * t), c, b).imag
+        return out
+
+    theta = []
+    for mode, w in zip(sig.modes, sig.omega, strict=True):
+        theta += [mode.damping * w, w * np.sqrt(1 - mode.damping**2)]
+        theta += [v for x in mode.amplitude * np.array(mode.shape) for v in (x, 0.0)]
+        theta += [v for x in mode.participation for v in (x, 0.0)]
+    theta = np.array(theta)
+    np.testing.assert_allclose(y(theta), sig.clean(), rtol=0, atol=1e-14)
+    noise = channel_noise(sig)
+    f_mat = weighted_fisher(central_jacobian(y, theta), noise)
+    d = 1.0 / np.sqrt(np.diag(f_mat))
+    scaled = d[:, None] * f_mat * d[None, :]
+    eig = np.linalg.eigvalsh(scaled)
+    null = 2 * len(sig.modes)
+    assert eig[null - 1] < 1e-12 * eig[-1] and eig[null] > 1e-8 * eig[-1]  # a clean gap
+    cov = d[:, None] * np.linalg.pinv(scaled, rcond=1e-10, hermitian=True) * d[None, :]
+    zeta, freq = delta_bound(sig, cov, [(size * m, size * m + 1) for m in range(len(sig.modes))])
+    got = crb(sig, noise)
+    np.testing.assert_allclose(got.damping, zeta, rtol=1e-6)
+    np.testing.assert_allclose(got.frequency_hz, freq, rtol=1e-6)
+
+
+@pytest.mark.parametrize(("outputs", "inputs"), [(3, 1), (1, 3)])
+def test_mimo_bound_equals_the_full_residue_bound_when_rank_one_is_no_constraint(outputs,
+                                                                                 inputs):
+    # one input (SIMO) or one output (MISO): every p x q residue has rank one
+    shape = {3: (1.0, -0.6, 0.3), 1: (1.0,)}
+    part = {3: (0.4, 1.0, -0.8), 1: (1.0,)}
+    sig = SignalModel((Mode(1.0, 1.0, 0.02, shape[outputs], part[inputs]),
+                       Mode(1.2, 1.2, 0.02, shape[outputs][::-1], part[inputs][::-1])),
+                      0.2, 200, outputs=outputs, inputs=inputs)
+    noise = channel_noise(sig)
+    zeta, freq = full_residue_bound(sig, noise)
+    got = crb(sig, noise)
+    np.testing.assert_allclose(got.damping, zeta, rtol=1e-12)
+    np.testing.assert_allclose(got.frequency_hz, freq, rtol=1e-12)
+
+
+def test_mimo_bound_is_below_the_full_residue_bound_on_the_mimo_config():
+    # configs/mimo.toml at 10 dB: the full-residue bound over the rank-one one is measured as
+    # 1.770 and 1.978 (damping, modes 1 and 2), 1.863 and 1.792 (frequency)
+    sig = mimo_config_signal()
+    noise = sig.noise_sigma(10.0)
+    zeta, freq = full_residue_bound(sig, noise)
+    got = crb(sig, noise)
+    assert np.all((zeta / got.damping > 1.6) & (zeta / got.damping < 2.2)), zeta / got.damping
+    assert np.all((freq / got.frequency_hz > 1.6) & (freq / got.frequency_hz < 2.2))
+
+
+def test_no_mimo_estimator_beats_the_bound():
+    # Monte Carlo calibration on configs/mimo.toml: at 10 dB and c = 100, 200 realisations give
+    # ERA efficiencies of 1.08 and 1.17 (damping), 1.06 and 1.08 (frequency); the Monte Carlo
+    # error of an efficiency at 400 realisations is about 4 %, so an honest bound cannot fall
+    # below 1 - 3 se by chance (the full-residue bound puts ERA near 0.6)
+    import dataclasses
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "mimo.toml")
+    cfg = dataclasses.replace(
+        cfg, sweep=dataclasses.replace(cfg.sweep, columns=(100,), snr_db=(10.0,),
+                                       realisations=400),
+        estimate=dataclasses.replace(cfg.estimate, methods=("era",)))
+    s = summary_table(cfg, run_sweep(cfg, jobs=1))
+    for q in ("damping", "frequency_hz"):
+        eff, se = s[f"efficiency_{q}"], s[f"se_rms_{q}"] / s[f"crb_{q}"]
+        assert ((eff > 1.0 - 3.0 * se) & (eff < 1.5)).all(), s

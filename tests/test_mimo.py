@@ -5,7 +5,7 @@ import pytest
 from conftest import note_signal
 
 from bench.config import load_config
-from bench.crb import _mimo_fisher, crb
+from bench.crb import crb, mimo_crb
 from bench.kernels import block_hankel, era, era_mimo, mstd, mstd_mimo
 from bench.sweep import paired_modes, run_sweep
 
@@ -77,19 +77,15 @@ def test_against_a_plain_block_hankel_reference(method, rng):
 
 
 def test_mimo_bound_reduces_to_siso_and_scales():
+    # the rank-one model of a 1 x 1 record is the SISO model (c = A exp(i phi))
     sig = note_signal()
-    f_mimo, index = _mimo_fisher(sig, np.array([[0.3]]))
-    cov = np.linalg.inv(f_mimo)
-    b = crb(sig, 0.3)
-    for i, mode in enumerate(sig.modes):
-        w = sig.omega[i]
-        s, wd = mode.damping * w, w * np.sqrt(1 - mode.damping**2)
-        g = np.array([wd**2 / w**3, -s * wd / w**3])
-        blk = cov[np.ix_(index[i], index[i])]
-        assert np.sqrt(g @ blk @ g) == pytest.approx(b.damping[i], rel=1e-10)
+    a, b = mimo_crb(sig, np.array([[0.3]])), crb(sig, 0.3)
+    np.testing.assert_allclose(a.damping, b.damping, rtol=1e-10)
+    np.testing.assert_allclose(a.frequency_hz, b.frequency_hz, rtol=1e-10)
     m = mimo_signal()
     a, b2 = crb(m, m.noise_sigma(10.0)), crb(m, 2 * m.noise_sigma(10.0))
     np.testing.assert_allclose(b2.damping, 2 * a.damping, rtol=1e-10)
+    np.testing.assert_allclose(b2.frequency_hz, 2 * a.frequency_hz, rtol=1e-10)
 
 
 def test_mimo_study_runs_and_noise_is_per_channel(tmp_path):
