@@ -10,19 +10,35 @@ How each uncertainty is computed (``n`` = realisations that did not fail, ``e = 
   ``se = sd(e^2) / (2 RMS sqrt(n))``.
 * ``crb_*``: square root of the Cramér–Rao bound (:mod:`bench.crb`) at the row's SNR;
   ``efficiency_* = rms / crb`` (1 is the best an unbiased estimator can do).
-* Differences (method − reference) use the realisations where *both* succeeded (``paired``),
-  since both saw the same noise. ``diff_mean_*`` and ``diff_rms_*`` are differences of the
-  summary values; their standard errors come from the per-realisation *influence* of each
-  statistic: ``x_m - x_ref`` for a mean difference, ``(e_m^2 - ms_m) / (2 RMS_m) -
-  (e_ref^2 - ms_ref) / (2 RMS_ref)`` for an RMS difference (delta method), and
-  ``se = sd(influence) / sqrt(paired)``. The 95 % interval is ``diff +- t(0.975, paired - 1) se``.
-* Trends (``trends.csv``): a linear combination ``T = sum_c w_c D(c)`` of a difference across
-  column counts (the least-squares slope against ``c``, or the average over ``c``, or that
-  average at one SNR minus the headline SNR's) has influence ``sum_c w_c psi_k(c)`` per
-  realisation, because every column count and SNR sees the same noise draw k; its standard
-  error is ``sd / sqrt(R)`` over realisations, which accounts for the strong correlation
-  between neighbouring column counts that a plain regression standard error would ignore.
-  A realisation that failed at some grid point contributes 0 there (exact without failures).
+* Differences (method − reference) use the realisations where *both* succeeded (``paired``,
+  ``P``), since both saw the same noise: values and standard errors alike. ``diff_mean_*`` is
+  the mean over ``P`` of ``x_m - x_ref``; ``diff_rms_* = RMS_m(P) - RMS_ref(P)`` with each RMS
+  over ``P`` (summary.csv's per-method statistics stay over each method's own successes, so
+  with failures a difference is not the difference of two summary rows). The standard error
+  comes from the per-realisation *influence* ``psi_k`` of the statistic over ``P``: ``x_m - x_ref``
+  minus its mean for a mean difference, ``(e_m^2 - ms_m) / (2 RMS_m) - (e_ref^2 - ms_ref) /
+  (2 RMS_ref)`` for an RMS difference (delta method; ``ms`` the mean square over ``P``), and
+  ``se = sd(psi) / sqrt(paired)``. The 95 % interval is ``diff +- t(0.975, paired - 1) se``.
+* Trends (``trends.csv``) are linear combinations ``T = sum_c w_c D(c)`` of a difference across
+  column counts: the least-squares slope against ``c``, the average over ``c``, or that average
+  at one SNR minus the headline SNR's (then the sum runs over both SNRs' column counts, with
+  weights ``+1/C`` and ``-1/C``). Every column count and SNR sees the same noise draw ``k``, so
+  the ``D(c)`` are strongly correlated and a plain regression error would be wrong. With
+  ``R`` realisations, ``P_c`` the paired set at grid point ``c`` and ``n_c = |P_c|``, each
+  ``D(c)`` is a ratio estimator, ``D(c) - truth ~ (1/n_c) sum_{k in P_c} psi_k(c)``, so
+
+      T - truth ~ (1/R) sum_k phi_k,   phi_k = sum_c w_c (R / n_c) psi_k(c) 1[k in P_c],
+
+  a mean of ``R`` independent terms (``R / n_c`` is one over the success rate: a realisation
+  that failed at ``c`` contributes nothing there, and the survivors carry its weight), and
+  ``Var T ~ Var(phi) / R``. The estimate used is ``se^2 = sum_k (sum_c w_c psi_k(c) 1[k in P_c]
+  / sqrt(n_c (n_c - 1)))^2``: it is ``sum_k phi_k^2 / (R (R - 1))`` with the small-sample factor
+  ``R / (R - 1)`` replaced by ``n_c / (n_c - 1)`` per grid point (the same without failures), so
+  that a combination of one grid point has exactly that difference's standard error. Where
+  some grid point of the combination has fewer than 2 paired realisations (its ``D(c)`` has no
+  standard error), the trend's standard error and interval are NaN; the estimate is still
+  given (NaN only if some ``D(c)`` is). The interval is ``T +- t(0.975, df) se`` with ``df =
+  min_c n_c - 1`` over the grid points combined (``R - 1`` without failures).
 
 Caveat: these are moment-based (normal-theory) errors. Where the estimates have rare gross
 errors (low SNR with a low column count, for example), a run with few realisations mostly
@@ -130,10 +146,11 @@ def summary_table(config: Config, result: SweepResult) -> pd.DataFrame:
 
 
 def _influences(config: Config, result: SweepResult, method: int, ref: int) -> dict[str, tuple]:
-    """Per-realisation influence arrays (snr, columns, R, mode) of each difference statistic.
+    """Each difference statistic over the paired realisations, with its influence.
 
-    Returns ``{stat: (value, influence, paired_n)}`` with NaN-free influences (0 where a
-    realisation is not paired) centred over the paired realisations.
+    Returns ``{stat: (value, influence, paired_n)}``: value (snr, columns, mode), influence
+    (snr, columns, R, mode) centred over the paired realisations and 0 where a realisation is
+    not paired, paired count (snr, columns, mode). Value and influence use the same paired set.
     """
     sig = config.signal
     out = {}
@@ -142,16 +159,19 @@ def _influences(config: Config, result: SweepResult, method: int, ref: int) -> d
         a, b = arr[method], arr[ref]
         both = ~np.isnan(a) & ~np.isnan(b)
         n = both.sum(axis=-2)
-        sa, sb = _nanstats(a, truth), _nanstats(b, truth)
-        with np.errstate(invalid="ignore", divide="ignore"):
+        # an empty cell divides by zero; a gross outlier's squared error may overflow to inf
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             d = np.where(both, a - b, 0.0)
-            psi = np.where(both, d - d.sum(axis=-2, keepdims=True) / n[..., None, :], 0.0)
-            out[f"diff_mean_{q}"] = (sa["mean"] - sb["mean"], psi, n)
-            ua = ((a - truth) ** 2 - sa["ms"][..., None, :]) / (2 * sa["rms"][..., None, :])
-            ub = ((b - truth) ** 2 - sb["ms"][..., None, :]) / (2 * sb["rms"][..., None, :])
-            u = np.where(both, ua - ub, 0.0)
-            u = np.where(both, u - u.sum(axis=-2, keepdims=True) / n[..., None, :], 0.0)
-            out[f"diff_rms_{q}"] = (sa["rms"] - sb["rms"], u, n)
+            diff = d.sum(axis=-2) / n
+            psi = np.where(both, d - diff[..., None, :], 0.0)
+            out[f"diff_mean_{q}"] = (diff, psi, n)
+            ea2 = np.where(both, (a - truth) ** 2, 0.0)
+            eb2 = np.where(both, (b - truth) ** 2, 0.0)
+            ms_a, ms_b = ea2.sum(axis=-2) / n, eb2.sum(axis=-2) / n
+            rms_a, rms_b = np.sqrt(ms_a), np.sqrt(ms_b)
+            u = ((ea2 - ms_a[..., None, :]) / (2 * rms_a[..., None, :])
+                 - (eb2 - ms_b[..., None, :]) / (2 * rms_b[..., None, :]))
+            out[f"diff_rms_{q}"] = (rms_a - rms_b, np.where(both, u, 0.0), n)
     return out
 
 
@@ -214,47 +234,64 @@ def differences_table(
     return out.reset_index(drop=True)
 
 
+def _scaled_influence(psi: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """``psi / sqrt(n (n - 1))`` per grid point over axis -2, NaN where ``n < 2``.
+
+    The square of its sum over realisations is a grid point's squared standard error, and a
+    weighted sum over grid points gives a combination's per-realisation term (module notes).
+    """
+    n = n[..., None, :].astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n >= 2, psi / np.sqrt(n * (n - 1)), np.nan)
+
+
 def trends_table(
     config: Config, result: SweepResult, reference: str | None = None
 ) -> pd.DataFrame:
     """Linear combinations across column counts of each difference, with 95 % intervals.
 
     One row per (snr_db, mode, method, quantity, statistic), where ``statistic`` is
-    ``slope`` (least-squares slope of the difference against c, per column), ``average``
-    (mean over the column counts) or ``average_minus_headline`` (this SNR's average minus the
-    headline SNR's, the first in the config; ``versus_snr_db`` names it). Columns:
-    ``estimate, se, ci_low, ci_high`` (``estimate +- z se``, normal, since R is large).
+    ``slope`` (least-squares slope of the difference against c, per column; with at least 2
+    column counts), ``average`` (mean over the column counts) or ``average_minus_headline``
+    (this SNR's average minus the headline SNR's, the first in the config; ``versus_snr_db``
+    names it). Columns: ``estimate, se, ci_low, ci_high``; the interval is ``estimate +-
+    t(0.975, df) se`` with ``df`` the smallest paired count over the grid points combined,
+    minus 1. ``se`` and the interval are NaN where some of those grid points has fewer than 2
+    paired realisations. Derivation in the module notes.
     """
     reference = reference or config.estimate.reference
     snrs, cols = config.sweep.snr_db, np.asarray(config.sweep.columns, dtype=float)
-    R = config.sweep.realisations
-    z = _st.norm.ppf(0.5 + LEVEL / 2)
     weights = {"average": np.full(cols.size, 1.0 / cols.size)}
     if cols.size >= 2:
         weights["slope"] = (cols - cols.mean()) / ((cols - cols.mean()) ** 2).sum()
-    rows = []
+    rows, paired = [], []  # paired: the smallest paired count of each row's grid points
     for m, r in _pairs(config, reference):
         infl = _influences(config, result, m, r)
         for stat in DIFF_STATS:
-            value, psi, _ = infl[stat]  # (snr, columns, mode), (snr, columns, R, mode)
-            combos = {}
-            for name, w in weights.items():
-                combos[name] = (np.einsum("c,scm->sm", w, value), np.einsum("c,scrm->srm", w, psi))
-            avg_v, avg_psi = combos["average"]
+            value, psi, n = infl[stat]  # (snr, columns, mode), (snr, columns, R, mode), as value
+            g = _scaled_influence(psi, n)
+            combos = {name: (np.einsum("c,scm->sm", w, value), np.einsum("c,scrm->srm", w, g))
+                      for name, w in weights.items()}
+            n_min = n.min(axis=1)  # (snr, mode): the smallest paired count over c
+            avg_v, avg_g = combos["average"]
             for si, snr in enumerate(snrs):
                 for mode in range(value.shape[-1]):
-                    cands = [(k, combos[k][0][si, mode], combos[k][1][si, :, mode], np.nan)
-                             for k in combos]
+                    cands = [(k, v[si, mode], gk[si, :, mode], n_min[si, mode], np.nan)
+                             for k, (v, gk) in combos.items()]
                     if si > 0:
                         cands.append(("average_minus_headline", avg_v[si, mode] - avg_v[0, mode],
-                                      avg_psi[si, :, mode] - avg_psi[0, :, mode], snrs[0]))
-                    for name, est, psi_k, versus in cands:
-                        se = np.sqrt((psi_k**2).sum() / (R * (R - 1))) if R >= 2 else np.nan
+                                      avg_g[si, :, mode] - avg_g[0, :, mode],
+                                      min(n_min[si, mode], n_min[0, mode]), snrs[0]))
+                    for name, est, g_k, n_k, versus in cands:
                         rows.append({
                             "snr_db": snr, "mode": mode + 1,
                             "method": config.estimate.methods[m], "reference": reference,
                             "quantity": stat, "statistic": name, "versus_snr_db": versus,
-                            "estimate": est, "se": se,
-                            "ci_low": est - z * se, "ci_high": est + z * se,
+                            "estimate": float(est), "se": float(np.sqrt((g_k**2).sum())),
                         })
-    return pd.DataFrame(rows)
+                        paired.append(n_k)
+    out = pd.DataFrame(rows)
+    if rows:
+        half = _t(np.array(paired)) * out["se"].to_numpy()
+        out["ci_low"], out["ci_high"] = out["estimate"] - half, out["estimate"] + half
+    return out
