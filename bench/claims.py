@@ -14,12 +14,23 @@ Every part of a claim is judged *holds*, *fails* or *undecided* from 95 % interv
   above 0, fails when below.
 * "small beside either method's own RMS error" (C4): at every c, ``|diff| / min(RMS_era,
   RMS_mstd)`` against ``ratio`` (default 0.5) for the mean and the RMS damping differences,
-  with simultaneous intervals on ``|diff|`` and the RMS errors. Holds when every upper bound
-  of the ratio is below ``ratio``; fails when some lower bound is above it.
+  with simultaneous intervals on ``|diff|`` and the RMS errors (ERA's and MSTD's own, from
+  ``summary.csv``, whatever other methods the run holds). Holds when every upper bound of the
+  ratio is below ``ratio``; fails when some lower bound is above it.
 
-A claim holds when all its parts hold for every mode; fails when any part fails for any mode;
-otherwise it is undecided. C1, C2 and C4 are judged at every SNR of the run (the Note's figure
-is the headline SNR, the first of the config); C3 compares 5 dB with the headline.
+A part whose interval is not available (fewer than 2 paired realisations at some column
+count) is undecided.
+
+A part that the run cannot test is *n/a*, and its row's ``statistic`` says why (a slope needs
+at least 2 column counts, C2's first part a column count below the centre, C3 the 5 dB row and
+a headline SNR other than 5 dB).
+
+A claim fails when any part fails for any mode; otherwise it holds when all its parts hold for
+every mode; it is n/a when no part could be tested, and undecided otherwise, including when
+some part could not be tested (a claim is never reported to hold on a part that was not
+tested). C1, C2 and C4 are judged at every SNR of the run, and their verdict
+(:func:`verdicts`) is the headline SNR's (the first of the config, the Note's figure); C3
+compares 5 dB with the headline.
 """
 
 from __future__ import annotations
@@ -39,12 +50,13 @@ CLAIM_TEXT = {
 
 
 def combine(verdicts) -> str:
-    """Fails if any part fails, holds if all hold, undecided otherwise."""
-    verdicts = [v for v in verdicts if v != NOT_APPLICABLE]
-    if not verdicts:
-        return NOT_APPLICABLE
+    """Fails if any part fails; n/a if no part was testable; holds if every part holds;
+    undecided otherwise (some part undecided or not testable)."""
+    verdicts = list(verdicts)
     if FAILS in verdicts:
         return FAILS
+    if all(v == NOT_APPLICABLE for v in verdicts):
+        return NOT_APPLICABLE
     return HOLDS if all(v == HOLDS for v in verdicts) else UNDECIDED
 
 
@@ -64,31 +76,47 @@ def _row(claim, part, snr, mode, verdict, statistic, estimate, low, high, rule):
             "rule": rule}
 
 
+def _untestable(claim, part, snr, mode, why) -> dict:
+    return _row(claim, part, snr, mode, NOT_APPLICABLE, f"not testable: {why}", np.nan, np.nan,
+                np.nan, "")
+
+
 def _every_c_positive(sel: pd.DataFrame, col: str, claim: str, part: str, snr, mode) -> dict:
     k = _simultaneous(sel["paired"].to_numpy(), len(sel))
     lo = sel[col].to_numpy() - k * sel[col + "_se"].to_numpy()
     hi = sel[col].to_numpy() + k * sel[col + "_se"].to_numpy()
+    rule = "every simultaneous lower bound > 0"
     if np.isnan(lo).any():
-        verdict = UNDECIDED
-    else:
-        verdict = HOLDS if (lo > 0).all() else FAILS if (hi < 0).any() else UNDECIDED
-    worst = int(np.nanargmin(lo)) if not np.isnan(lo).all() else 0
+        # NaN where fewer than 2 realisations are paired: that point cannot be bounded
+        i = int(np.flatnonzero(np.isnan(lo))[0])
+        return _row(claim, part, snr, mode, UNDECIDED,
+                    f"{col} at c={int(sel['columns'].iloc[i])}: no interval "
+                    f"({int(sel['paired'].iloc[i])} paired)", float(sel[col].iloc[i]), np.nan,
+                    np.nan, rule)
+    verdict = HOLDS if (lo > 0).all() else FAILS if (hi < 0).any() else UNDECIDED
+    worst = int(np.argmin(lo))
+    counts = f"{len(sel)} column count{'s' if len(sel) > 1 else ''}"
     return _row(claim, part, snr, mode, verdict,
                 f"{col} at c={int(sel['columns'].iloc[worst])} (lowest simultaneous bound, "
-                f"{len(sel)} column counts)", float(sel[col].iloc[worst]), float(lo[worst]),
-                float(hi[worst]), "every simultaneous lower bound > 0")
+                f"{counts})", float(sel[col].iloc[worst]), float(lo[worst]), float(hi[worst]),
+                rule)
 
 
-def _trend(trends, quantity, statistic, snr, mode, claim, part, want_positive, rule):
+def _trend(trends, quantity, statistic, snr, mode, claim, part, want_positive, rule, missing):
+    """A sign test on one trends.csv row; ``missing`` says why the part is untestable without it."""
     sel = trends[(trends.quantity == quantity) & (trends.statistic == statistic)
                  & (trends.snr_db == snr) & (trends["mode"] == mode)]
     if sel.empty:
-        return _row(claim, part, snr, mode, NOT_APPLICABLE, f"{statistic} of {quantity}",
-                    np.nan, np.nan, np.nan, rule)
+        return _untestable(claim, part, snr, mode, missing)
     r = sel.iloc[0]
     return _row(claim, part, snr, mode, _sign_verdict(r.ci_low, r.ci_high, want_positive),
                 f"{statistic} of {quantity}", float(r.estimate), float(r.ci_low),
                 float(r.ci_high), rule)
+
+
+def _slope_missing(n_columns: int) -> str:
+    return ("needs at least 2 column counts" if n_columns < 2
+            else "no slope in trends.csv")
 
 
 def _c4(diff_sel, summ, snr, mode, ratio) -> list[dict]:
@@ -100,11 +128,14 @@ def _c4(diff_sel, summ, snr, mode, ratio) -> list[dict]:
         lo, hi = d - k * se, d + k * se
         abs_hi = np.maximum(np.abs(lo), np.abs(hi))
         abs_lo = np.where((lo > 0) | (hi < 0), np.minimum(np.abs(lo), np.abs(hi)), 0.0)
-        s = summ[(summ.snr_db == snr) & (summ["mode"] == mode)]
+        # ERA's and MSTD's own RMS errors only, whatever other methods the run holds
+        s = summ[(summ.snr_db == snr) & (summ["mode"] == mode)
+                 & summ.method.isin(("era", "mstd"))]
         cols = diff_sel["columns"].to_numpy()
         wide = s.set_index(["columns", "method"])[["rms_damping", "se_rms_damping"]].unstack()
-        rms = wide["rms_damping"].reindex(cols).to_numpy()
-        se_rms = wide["se_rms_damping"].reindex(cols).to_numpy()
+        pair = ["era", "mstd"]  # a method missing from the summary gives NaN: undecided
+        rms = wide["rms_damping"].reindex(index=cols, columns=pair).to_numpy()
+        se_rms = wide["se_rms_damping"].reindex(index=cols, columns=pair).to_numpy()
         kk = k[:, None]
         den_lo = np.min(rms - kk * se_rms, axis=1)
         den_hi = np.min(rms + kk * se_rms, axis=1)
@@ -149,41 +180,78 @@ def evaluate(summary: pd.DataFrame, differences: pd.DataFrame, trends: pd.DataFr
     for snr in snrs:
         for mode in sorted(diffs["mode"].unique()):
             sel = diffs[(diffs.snr_db == snr) & (diffs["mode"] == mode)].sort_values("columns")
+            slope_missing = _slope_missing(len(sel))
             rows.append(_every_c_positive(sel, "diff_mean_damping", "C1", "positive for every c",
                                           snr, mode))
             rows.append(_trend(tr, "diff_mean_damping", "slope", snr, mode, "C1",
-                               "falls as c grows", False, "slope interval below 0"))
+                               "falls as c grows", False, "slope interval below 0",
+                               slope_missing))
             below = sel[sel["columns"] < centre]
             if below.empty:
-                rows.append(_row("C2", "positive for c < centre", snr, mode, NOT_APPLICABLE,
-                                 "no column count below the centre", np.nan, np.nan, np.nan, ""))
+                rows.append(_untestable("C2", "positive for c < centre", snr, mode,
+                                        f"no column count below the centre c = {centre:g}"))
             else:
                 rows.append(_every_c_positive(below, "diff_rms_damping", "C2",
                                               "positive for c < centre", snr, mode))
             rows.append(_trend(tr, "diff_rms_damping", "slope", snr, mode, "C2",
-                               "shrinks as c grows", False, "slope interval below 0"))
+                               "shrinks as c grows", False, "slope interval below 0",
+                               slope_missing))
             rows.extend(_c4(sel, summary, snr, mode, ratio))
     if 5.0 in snrs and headline != 5.0:
+        n5 = len(diffs[diffs.snr_db == 5.0].drop_duplicates("columns"))
         for mode in sorted(diffs["mode"].unique()):
             for q in ("diff_mean_damping", "diff_rms_damping"):
                 rows.append(_trend(tr, q, "average_minus_headline", 5.0, mode, "C3",
                                    f"{q}: larger at 5 dB than at {headline:g} dB", True,
-                                   "interval of the average over c, 5 dB minus headline, above 0"))
+                                   "interval of the average over c, 5 dB minus headline, above 0",
+                                   "no average_minus_headline in trends.csv"))
                 rows.append(_trend(tr, q, "slope", 5.0, mode, "C3",
                                    f"{q}: largest at low c (5 dB)", False,
-                                   "slope interval at 5 dB below 0"))
+                                   "slope interval at 5 dB below 0", _slope_missing(n5)))
     else:
-        rows.append(_row("C3", "needs 5 dB and another headline SNR", np.nan, 0, NOT_APPLICABLE,
-                         "", np.nan, np.nan, np.nan, ""))
+        rows.append(_untestable("C3", "needs 5 dB and another headline SNR", np.nan, 0,
+                                "needs a 5 dB row and a headline SNR other than 5 dB"))
     return pd.DataFrame(rows)
 
 
+def _reason(parts: pd.DataFrame, verdict: str) -> str:
+    """Why a claim is undecided or n/a: its first untestable part, else its first undecided one."""
+    if verdict not in (UNDECIDED, NOT_APPLICABLE):
+        return ""
+    todo = pd.concat([parts[parts.verdict == NOT_APPLICABLE], parts[parts.verdict == UNDECIDED]])
+    if todo.empty:
+        return "no part judged"
+    r = todo.iloc[0]
+    if not r["mode"]:
+        where = ""  # a claim-wide row
+    elif f"{r.snr_db:g} dB" in r.part:
+        where = f" (mode {r['mode']})"
+    else:
+        where = f" ({r.snr_db:g} dB, mode {r['mode']})"
+    text = f"{r.part}{where}: {r.statistic}"
+    if r.verdict == UNDECIDED:
+        if np.isnan(r.ci_low) or np.isnan(r.ci_high):
+            if "no interval" not in r.statistic:
+                text += " has no interval (fewer than 2 paired realisations at some c)"
+        else:
+            text += f" in [{r.ci_low:.3g}, {r.ci_high:.3g}] (needs {r.rule})"
+    more = len(todo) - 1
+    return text + (f"; {more} more part{'s' if more > 1 else ''} not decided" if more else "")
+
+
 def verdicts(claims: pd.DataFrame, headline: float | None) -> pd.DataFrame:
-    """One line per claim: the verdict at the headline SNR (C3: 5 dB versus the headline)."""
+    """One line per claim: the verdict at the headline SNR (C3: 5 dB versus the headline).
+
+    Columns ``claim, verdict, text, reason``; ``reason`` says, for an undecided or n/a claim,
+    which part could not be tested or which interval is not clear of its threshold (and how
+    many more parts are not decided), and is empty otherwise.
+    """
     out = []
     for claim in ("C1", "C2", "C3", "C4"):
         sel = claims[claims.claim == claim]
         if claim != "C3" and headline is not None:
             sel = sel[sel.snr_db == headline]
-        out.append({"claim": claim, "verdict": combine(sel.verdict), "text": CLAIM_TEXT[claim]})
+        verdict = combine(sel.verdict)
+        out.append({"claim": claim, "verdict": verdict, "text": CLAIM_TEXT[claim],
+                    "reason": _reason(sel, verdict)})
     return pd.DataFrame(out)
