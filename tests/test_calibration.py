@@ -67,7 +67,7 @@ def blocks():
 
 
 def test_the_study_fails_as_stated(blocks):
-    res, diffs, _ = blocks
+    _, diffs, _ = blocks
     d = diffs[0]
     # the grid points this test is about: failures in 5-30 % of realisations of mode 2
     unpaired = 1 - np.mean([x.paired for x in diffs], axis=0) / PER
