@@ -184,45 +184,74 @@ def verify(
     typer.echo(f"\nwritten: {run_dir / 'claims.csv'}")
 
 
+def _print_comparison(result) -> None:
+    """The gate's summary line, then every test outside the limit."""
+    zt, ft = result.z_table, result.failure_table
+    if result.alpha is not None:
+        rule = (f"family-wise alpha {result.alpha:g}, Bonferroni: |z| limit "
+                f"{result.z_limit:.3g} (Student t where realisations are few, up to "
+                f"{result.largest_limit:.3g}), failure p limit {result.p_limit:.3g}")
+    else:
+        rule = (f"no multiplicity control: |z| limit {result.z_limit:g} per statistic, failure "
+                f"p limit {result.p_limit:.3g} per row")
+    typer.echo(f"compared {result.rows} rows: {result.tests} tests ({len(zt)} z-scores, "
+               f"{len(ft)} failure counts); {rule}; largest |z| = {result.largest_abs_z:.2f}, "
+               f"smallest failure p = {result.smallest_p:.3g}")
+    bad_z, bad_f = zt[~zt.ok], ft[~ft.ok]
+    if len(bad_z) + len(bad_f):
+        typer.echo(f"{len(bad_z) + len(bad_f)} outside the limit:")
+
+    def key(r) -> str:
+        return f"snr_db={r.snr_db:g} columns={r.columns} method={r.method} mode={r.mode}"
+
+    for r in bad_z.itertuples():
+        typer.echo(f"  {key(r)} {r.statistic}: run {r.run:.6g}, baseline {r.baseline:.6g}, "
+                   f"z = {r.z:.2f} (limit {r.limit:.3g})")
+    for r in bad_f.itertuples():
+        typer.echo(f"  {key(r)} failures: run {r.run_failures}/{r.run_realisations}, baseline "
+                   f"{r.baseline_failures}/{r.baseline_realisations}, p = {r.p:.3g}")
+
+
 @app.command()
 def compare(
     run_dir: Annotated[Path, typer.Argument(help="The run to check.")],
     baseline: Annotated[Path, typer.Argument(help="The baseline run directory.")],
-    z: Annotated[float, typer.Option(min=0.0, help="Largest |z| accepted.")] = 4.0,
+    alpha: Annotated[float | None, typer.Option(
+        help="Family-wise error rate over all tests made (Bonferroni; Student-t limits for "
+             "the z-scores); default 0.01.")] = None,
+    z: Annotated[float | None, typer.Option(
+        help="Instead of --alpha: largest |z| per statistic, no multiplicity control.")] = None,
+    subset: Annotated[list[str] | None, typer.Option(
+        help="Compare only rows with KEY=V1,V2 or KEY=LO:HI (inclusive); keys snr_db, "
+             "columns, method, mode; repeatable, each restricts further.")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
 ) -> None:
-    """Gate on bias figures: z-scores of each summary statistic against a baseline run.
+    """Gate a run against a baseline: z-scores of the mean and RMS damping and frequency of every
+    (snr_db, columns, method, mode) row, and an exact test of its failure count.
 
-    Exit 0 when every |z| <= --z, 1 listing the rows that are not, 2 when the runs are not
-    comparable (grids, signal or order differ) or a directory is not a finished run.
+    Exit 0 when every test passes, 1 listing those that do not, 2 when the runs are not
+    comparable (grids, signal or order differ), a file is missing or malformed, or an option is
+    bad.
     """
-    import json
-
-    import pandas as pd
-
-    from .compare import Mismatch, check_comparable
+    from .compare import CompareError, check_comparable, read_run
     from .compare import compare as _compare
 
+    if fmt not in ("text", "json"):
+        raise _fail(f"--format = {fmt!r}: must be 'text' or 'json'")
     try:
-        frames, manifests = [], []
-        for d in (run_dir, baseline):
-            for name in ("summary.csv", "manifest.json"):
-                if not (d / name).exists():
-                    raise Mismatch(f"{d / name} not found: is {d} a finished run directory?")
-            frames.append(pd.read_csv(d / "summary.csv"))
-            manifests.append(json.loads((d / "manifest.json").read_text(encoding="utf-8")))
-        check_comparable(*manifests)
-        table = _compare(frames[0], frames[1], z_max=z)
-    except (Mismatch, ValueError) as exc:
+        (run, run_manifest), (base, base_manifest) = read_run(run_dir), read_run(baseline)
+        check_comparable(run_manifest, base_manifest)
+        result = _compare(run, base, alpha=alpha, z_max=z, subset=subset or (),
+                          names=(str(run_dir / "summary.csv"), str(baseline / "summary.csv")))
+    except CompareError as exc:
         raise _fail(str(exc)) from None
-    bad = table[~table.ok]
-    typer.echo(f"compared {len(table)} statistics ({len(table) // 4} grid rows); "
-               f"largest |z| = {table.z.abs().max():.2f}; limit {z:g}")
-    if len(bad):
-        typer.echo(f"{len(bad)} outside the limit:")
-        for r in bad.itertuples():
-            typer.echo(f"  snr_db={r.snr_db:g} columns={r.columns} method={r.method} "
-                       f"mode={r.mode} {r.statistic}: run {r.run:.6g}, baseline "
-                       f"{r.baseline:.6g}, z = {r.z:.2f}")
+    if fmt == "json":
+        import json
+
+        typer.echo(json.dumps(result.verdict(), indent=1))
+    else:
+        _print_comparison(result)
+    if not result.passed:
         raise typer.Exit(1)
 
 

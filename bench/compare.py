@@ -1,15 +1,66 @@
-"""Regression gate: z-scores of a run's summary statistics against a baseline run's.
+"""Regression gate: a run's summary table against a baseline run's, with family-wise error control.
 
-For every (snr_db, columns, method, mode) row and each statistic, ``z = (run - baseline) /
-sqrt(se_run^2 + se_baseline^2)`` with the Monte Carlo standard errors of ``summary.csv``
-(``se_mean_*`` for means, ``se_rms_*`` for RMS errors). When both runs share a seed they share
-their noise and the combined error is conservative.
+Two kinds of test are made on every (snr_db, columns, method, mode) row the runs share:
+
+* **z-scores** of the mean and RMS damping and frequency, ``z = (run - baseline) /
+  sqrt(se_run^2 + se_baseline^2)`` with the Monte Carlo standard errors of ``summary.csv``
+  (``se_mean_*`` for means, ``se_rms_*`` for RMS errors), two-sided;
+* an **exact test of the failure counts**: Fisher's exact test, two-sided, on the 2 x 2 table
+  (failures, successes) x (run, baseline), i.e. the hypergeometric distribution of the run's
+  failures given the total (the conditional binomial test), so a run that starts failing is
+  caught whatever its estimates do.
+
+By default the limits control the family-wise error rate over all ``m`` tests made at ``alpha``
+by Bonferroni's inequality: each test is made at level ``alpha / m``, so a failure count fails
+when ``p <= alpha / m`` and a z-score when ``|z| > t.isf(alpha / (2 m), df)``, Student's t with
+the Welch-Satterthwaite degrees of freedom ``df = (s_r^2 + s_b^2)^2 / (s_r^4 / (n_r - 1) +
+s_b^4 / (n_b - 1))`` (``s`` the two standard errors, ``n`` the realisations that did not fail).
+The standard errors are estimated from the realisations, so with few of them ``z`` has heavier
+tails than the normal distribution: at 20 realisations per run the normal limit would make
+about 5 times the nominal false alarms for a mean and 10 times for an RMS. As the realisations
+grow, ``df`` grows and the limit tends to the normal one, ``norm.isf(alpha / (2 m))``, which
+is reported as the gate's effective limit. Holm's step-down procedure would reject some
+hypothesis exactly when Bonferroni does (its first step is Bonferroni's), so the verdict would
+be the same; it could only list more rows. An explicit per-statistic ``z_max`` applies no
+multiplicity control and no t correction: ``|z| <= z_max``, and failure counts are tested at
+the same two-sided normal level, ``p > 2 norm.sf(z_max)``.
+
+What the z-score means when the runs share their seed and realisations: they share their
+noise, so their estimates are strongly positively correlated and the difference's true standard
+deviation is far smaller than ``sqrt(se_run^2 + se_baseline^2)``. The test is then
+conservative: fewer false alarms than ``alpha``, and a change must be several times its own
+(paired) error to be caught. Unchanged code gives identical values (``z = 0``) and identical
+failure counts (``p = 1``). With another seed the runs are independent and the combined error
+is the right one.
+
+Conventions for undefined values: a statistic that is NaN in both runs is not tested (it is not
+counted in ``m``); equal values give ``z = 0``; a value that is NaN in one run only gives
+``z = inf`` (the estimates vanished, or appeared); a NaN standard error where the two values
+differ is an error (:class:`CompareError`), since no z-score can be formed.
+
+References
+----------
+Fisher, R. A. (1935). *The Design of Experiments*. Oliver and Boyd (the exact test of a 2 x 2
+table).
+Holm, S. (1979). A simple sequentially rejective multiple test procedure. *Scandinavian Journal of
+Statistics* 6, 65-70 (Bonferroni's inequality and the step-down refinement).
+Satterthwaite, F. E. (1946). An approximate distribution of estimates of variance components.
+*Biometrics Bulletin* 2, 110-114; Welch, B. L. (1947). The generalization of "Student's"
+problem when several different population variances are involved. *Biometrika* 34, 28-35.
 """
 
 from __future__ import annotations
 
+import difflib
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
+from scipy import stats as _st
 
 KEYS = ["snr_db", "columns", "method", "mode"]
 CHECKED = {
@@ -18,10 +69,53 @@ CHECKED = {
     "mean_frequency_hz": "se_mean_frequency_hz",
     "rms_frequency_hz": "se_rms_frequency_hz",
 }
+COUNTS = ["realisations", "failures"]
+_INTEGER = ["columns", "mode", "realisations", "failures"]
+_NUMERIC = ["snr_db", "columns", "mode", *COUNTS, *CHECKED, *CHECKED.values()]
+DEFAULT_ALPHA = 0.01
+# relative tolerance for ties of the hypergeometric probabilities (R's fisher.test uses it)
+_TIE = 1e-7
 
 
-class Mismatch(ValueError):
+class CompareError(ValueError):
+    """Bad input to the gate (file, table, option); ``str()`` is the one-line user message."""
+
+
+class Mismatch(CompareError):
     """The two runs are not of the same study grid or signal; ``str()`` says what differs."""
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def read_run(directory: Path) -> tuple[pd.DataFrame, dict]:
+    """The summary table and the manifest of a finished run directory.
+
+    Raises
+    ------
+    CompareError
+        When a file is missing, unreadable, not CSV or not a JSON object.
+    """
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise CompareError(f"{directory}: no such run directory")
+    summary, manifest = directory / "summary.csv", directory / "manifest.json"
+    for path in (summary, manifest):
+        if not path.exists():
+            raise CompareError(f"{path} not found: is {directory} a finished run directory?")
+    try:
+        frame = pd.read_csv(summary)
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise CompareError(f"{summary}: cannot read it as CSV: {_first_line(exc)}") from None
+    try:
+        doc = json.loads(manifest.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CompareError(f"{manifest}: cannot read it as JSON: {_first_line(exc)}") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("config"), dict):
+        raise CompareError(f"{manifest}: not a run manifest (no config object)")
+    return frame, doc
 
 
 def check_comparable(run_manifest: dict, base_manifest: dict) -> None:
@@ -36,37 +130,425 @@ def check_comparable(run_manifest: dict, base_manifest: dict) -> None:
             raise Mismatch(f"config {what} differs: run {a!r}, baseline {b!r}")
 
 
-def compare(run: pd.DataFrame, baseline: pd.DataFrame, z_max: float = 4.0) -> pd.DataFrame:
-    """Long table of z-scores, one row per grid row and statistic, with ``ok = |z| <= z_max``.
+def bonferroni_limits(alpha: float, tests: int, df=np.inf):
+    """Per-test limits that hold the family-wise error rate of ``tests`` tests at ``alpha``.
+
+    Parameters
+    ----------
+    alpha : float
+        Family-wise error rate.
+    tests : int
+        Number of tests made, ``m``.
+    df : array_like, optional
+        Degrees of freedom of each z-score (default: infinite, the normal limit).
+
+    Returns
+    -------
+    z_limit : float or ndarray
+        A z-score fails when ``|z| > z_limit = t.isf(alpha / (2 m), df)``; for infinite ``df``
+        ``norm.isf(alpha / (2 m))``.
+    p_limit : float
+        A failure-count test fails when ``p <= p_limit = alpha / m``.
+    """
+    tests = max(int(tests), 1)
+    level = alpha / (2 * tests)
+    df = np.asarray(df, float)
+    z_limit = np.where(np.isinf(df), _st.norm.isf(level), _st.t.isf(level, df))
+    return (float(z_limit) if z_limit.ndim == 0 else z_limit), alpha / tests
+
+
+def welch_df(se_run: np.ndarray, se_base: np.ndarray, n_run: np.ndarray,
+             n_base: np.ndarray) -> np.ndarray:
+    """Welch-Satterthwaite degrees of freedom of ``z``, elementwise, any shape.
+
+    ``df = (s_r^2 + s_b^2)^2 / (s_r^4 / (n_r - 1) + s_b^4 / (n_b - 1))`` with ``n - 1`` taken as
+    at least 1; infinite where that is undefined (a standard error NaN, or both 0: ``z`` is
+    then 0, infinite or an error, and needs no reference distribution).
+    """
+    v1, v2 = np.asarray(se_run, float) ** 2, np.asarray(se_base, float) ** 2
+    d1 = np.maximum(np.asarray(n_run, float) - 1, 1)
+    d2 = np.maximum(np.asarray(n_base, float) - 1, 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        df = (v1 + v2) ** 2 / (v1**2 / d1 + v2**2 / d2)
+    return np.where(np.isnan(df), np.inf, df)
+
+
+def z_scores(run: np.ndarray, base: np.ndarray, se_run: np.ndarray,
+             se_base: np.ndarray) -> np.ndarray:
+    """``(run - base) / sqrt(se_run^2 + se_base^2)``, elementwise, any shape.
+
+    Equal values give 0 (also NaN = NaN), a value NaN in one run only gives inf; NaN where a
+    standard error is NaN and the values differ (no z-score can be formed).
+    """
+    x, y = np.asarray(run, float), np.asarray(base, float)
+    s = np.hypot(np.asarray(se_run, float), np.asarray(se_base, float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = (x - y) / s
+    nan_x, nan_y = np.isnan(x), np.isnan(y)
+    z = np.where(nan_x != nan_y, np.inf, z)
+    return np.where((x == y) | (nan_x & nan_y), 0.0, z)
+
+
+def failure_pvalue(f_run: np.ndarray, n_run: np.ndarray, f_base: np.ndarray,
+                   n_base: np.ndarray) -> np.ndarray:
+    """Two-sided Fisher exact p-values of failure counts, elementwise, any shape.
+
+    The table is ``[[f_run, n_run - f_run], [f_base, n_base - f_base]]``; given the total
+    failures ``K``, the run's failures are hypergeometric (population ``n_run + n_base``, ``K``
+    failures, ``n_run`` draws). The p-value is the probability of every count no more probable
+    than the observed one, ties within a relative 1e-7 (as R's ``fisher.test``), found by a
+    vectorised bisection on the far side of the mode, where the probabilities are monotone; the
+    tails are :func:`scipy.stats.hypergeom`'s ``cdf`` and ``sf``, as in
+    :func:`scipy.stats.fisher_exact`. ``p = 1`` when no realisation, or every one, failed in
+    both runs.
+
+    Parameters
+    ----------
+    f_run, n_run, f_base, n_base : array_like of int
+        Failures and realisations of the run and of the baseline (``0 <= f <= n``, ``n >= 1``).
+
+    References
+    ----------
+    Fisher, R. A. (1935). *The Design of Experiments*. Oliver and Boyd.
+    """
+    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=np.int64) for v in
+                                   (f_run, n_run, f_base, n_base)))
+    p = np.ones(arrays[0].shape)
+    k_all, pop_all = arrays[0] + arrays[2], arrays[1] + arrays[3]
+    some = (k_all > 0) & (k_all < pop_all)  # otherwise every table has the observed margins
+    if not some.any():
+        return p
+    obs, draws, _, n_base_ = (v[some] for v in arrays)
+    pop, k = draws + n_base_, k_all[some]
+    hg = _st.hypergeom
+
+    def logpmf(x):  # scipy's logpmf is exact to rounding and far cheaper than its pmf
+        return hg.logpmf(x, pop, k, draws)
+
+    lo_sup, hi_sup = np.maximum(0, draws - (pop - k)), np.minimum(draws, k)
+    mode = ((draws + 1) * (k + 1)) // (pop + 2)
+    thr = logpmf(obs) + math.log1p(_TIE)
+    at_mode = logpmf(mode) <= thr
+    below = obs < mode
+    # bisect for the far tail's first count (left of the mode: its last count) with
+    # logpmf <= thr; one step outside the support has probability 0, a valid sentinel
+    a = np.where(below, mode, lo_sup - 1)
+    b = np.where(below, hi_sup + 1, mode)
+    while True:
+        open_ = b - a > 1
+        if not open_.any():
+            break
+        mid = (a + b) // 2
+        small = logpmf(mid) <= thr
+        move_b = open_ & (small == below)
+        b, a = np.where(move_b, mid, b), np.where(open_ & ~move_b, mid, a)
+    tails = np.where(below, hg.cdf(obs, pop, k, draws) + hg.sf(b - 1, pop, k, draws),
+                     hg.sf(obs - 1, pop, k, draws) + hg.cdf(a, pop, k, draws))
+    p[some] = np.where(at_mode, 1.0, np.minimum(tails, 1.0))
+    return p
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The gate's result.
+
+    Attributes
+    ----------
+    z_table : DataFrame
+        One row per compared grid row and statistic tested: ``KEYS, statistic, run, baseline,
+        se_run, se_baseline, z, df, limit, ok`` (``ok = |z| <= limit``).
+    failure_table : DataFrame
+        One row per compared grid row: ``KEYS, run_failures, run_realisations,
+        baseline_failures, baseline_realisations, p, ok``.
+    alpha : float or None
+        The family-wise error rate controlled (None under an explicit ``z_max``).
+    z_limit : float
+        The effective |z| limit: the normal one, ``norm.isf(alpha / (2 m))``, which each
+        statistic's Student-t limit approaches as its realisations grow (or ``z_max``).
+    p_limit : float
+        A failure test passes when ``p > p_limit``.
+    """
+
+    z_table: pd.DataFrame
+    failure_table: pd.DataFrame
+    alpha: float | None
+    z_limit: float
+    p_limit: float
+
+    @property
+    def rows(self) -> int:
+        return len(self.failure_table)
+
+    @property
+    def tests(self) -> int:
+        return len(self.z_table) + len(self.failure_table)
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.z_table.ok.all() and self.failure_table.ok.all())
+
+    @property
+    def largest_limit(self) -> float:
+        """The largest per-statistic |z| limit (the fewest realisations)."""
+        return float(self.z_table.limit.max()) if len(self.z_table) else self.z_limit
+
+    @property
+    def largest_abs_z(self) -> float:
+        return float(self.z_table.z.abs().max()) if len(self.z_table) else math.nan
+
+    @property
+    def smallest_p(self) -> float:
+        return float(self.failure_table.p.min()) if len(self.failure_table) else math.nan
+
+    def verdict(self) -> dict:
+        """The result as a JSON-ready dict: counts, limits, extremes and the tests that failed.
+
+        Non-finite numbers, which JSON lacks, are ``null`` (NaN) or the strings ``"inf"``,
+        ``"-inf"``.
+        """
+        def num(x):
+            x = float(x)
+            return x if math.isfinite(x) else (None if math.isnan(x) else str(x))
+
+        def key(r) -> dict:
+            return {"snr_db": float(r.snr_db), "columns": int(r.columns), "method": r.method,
+                    "mode": int(r.mode)}
+
+        zt, ft = self.z_table, self.failure_table
+        outside = [{**key(r), "statistic": r.statistic, "run": num(r.run),
+                    "baseline": num(r.baseline), "z": num(r.z), "limit": num(r.limit)}
+                   for r in zt[~zt.ok].itertuples()]
+        outside += [{**key(r), "statistic": "failures", "run": int(r.run_failures),
+                     "run_realisations": int(r.run_realisations),
+                     "baseline": int(r.baseline_failures),
+                     "baseline_realisations": int(r.baseline_realisations), "p": num(r.p)}
+                    for r in ft[~ft.ok].itertuples()]
+        return {
+            "passed": self.passed, "rows": self.rows, "tests": self.tests,
+            "z_tests": len(zt), "failure_tests": len(ft), "alpha": self.alpha,
+            "correction": "none" if self.alpha is None else "bonferroni",
+            "z_limit": num(self.z_limit), "z_limit_largest": num(self.largest_limit),
+            "p_limit": num(self.p_limit),
+            "largest_abs_z": num(self.largest_abs_z), "smallest_failure_p": num(self.smallest_p),
+            "outside": outside,
+        }
+
+
+def _row_name(key: tuple) -> str:
+    snr, cols, method, mode = key
+    return f"snr_db={snr:g} columns={cols} method={method} mode={mode}"
+
+
+def _checked_table(frame: pd.DataFrame, name: str) -> pd.DataFrame:
+    """``frame`` with numeric columns as numbers, validated; ``name`` labels the messages."""
+    missing = [c for c in [*KEYS, *COUNTS, *CHECKED, *CHECKED.values()] if c not in frame]
+    if missing:
+        raise CompareError(f"{name} lacks columns {missing}")
+    frame = frame.reset_index(drop=True).copy()
+
+    def bad(i: int, col: str, rule: str) -> CompareError:
+        # row numbers as a spreadsheet shows the file: the header is row 1
+        v = frame.at[i, col]
+        shown = repr(v) if isinstance(v, str) else f"{v:g}"
+        return CompareError(f"{name}: row {i + 2}, column {col}: {shown} {rule}")
+
+    for col in _NUMERIC:
+        values = pd.to_numeric(frame[col], errors="coerce")
+        text = values.isna() & frame[col].notna()
+        if text.any():
+            raise bad(int(np.flatnonzero(text)[0]), col, "is not a number")
+        frame[col] = values.astype(float)
+    for col in ["snr_db", *_INTEGER]:
+        v = frame[col].to_numpy()
+        wrong = ~np.isfinite(v) | ((v != np.round(v)) if col != "snr_db" else False)
+        if wrong.any():
+            rule = "is not a finite number" if col == "snr_db" else "is not an integer"
+            raise bad(int(np.flatnonzero(wrong)[0]), col, rule)
+    for col in _INTEGER:
+        frame[col] = frame[col].astype(np.int64)
+    if frame.method.isna().any():
+        raise bad(int(np.flatnonzero(frame.method.isna())[0]), "method", "is not a method name")
+    frame["method"] = frame.method.astype(str)
+    r, f = frame.realisations.to_numpy(), frame.failures.to_numpy()
+    for mask, col, rule in ((r < 1, "realisations", "must be >= 1"),
+                            ((f < 0) | (f > r), "failures", "must be in 0..realisations")):
+        if mask.any():
+            raise bad(int(np.flatnonzero(mask)[0]), col, rule)
+    for se in CHECKED.values():
+        neg = frame[se].to_numpy() < 0
+        if neg.any():
+            raise bad(int(np.flatnonzero(neg)[0]), se, "is negative")
+    dup = frame.duplicated(KEYS)
+    if dup.any():
+        i = int(np.flatnonzero(dup)[0])
+        raise CompareError(f"{name}: row {i + 2} repeats the row "
+                           f"{_row_name(tuple(frame.loc[i, KEYS]))}")
+    return frame
+
+
+def _subset_number(spec: str, key: str, text: str) -> float:
+    """A ``--subset`` value of a numeric key: finite, and an integer for columns and mode."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise CompareError(f"--subset {spec!r}: {text!r} is not a number") from None
+    if not math.isfinite(x) or (key != "snr_db" and x != round(x)):
+        rule = "a finite number" if key == "snr_db" else "an integer"
+        raise CompareError(f"--subset {spec!r}: {text!r} is not {rule}")
+    return x
+
+
+def parse_subset(specs: Sequence[str]) -> list[tuple[str, str, object]]:
+    """Parse ``--subset`` specifications into ``(key, spec, values)`` with ``values`` a list
+    of values or an inclusive ``(lo, hi)`` range.
+
+    ``key=v1,v2`` lists values, ``key=lo:hi`` an inclusive numeric range; keys are snr_db,
+    columns, method and mode.
+    """
+    out = []
+    for spec in specs:
+        key, sep, text = spec.partition("=")
+        key, text = key.strip(), text.strip()
+        if not sep or not key:
+            raise CompareError(f"--subset {spec!r}: expected KEY=VALUES, e.g. snr_db=10, "
+                               f"columns=60:100 or method=era,mstd")
+        if key not in KEYS:
+            near = difflib.get_close_matches(key, KEYS, n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            raise CompareError(f"--subset {spec!r}: unknown key {key!r}{hint}; keys are "
+                               f"{', '.join(KEYS)}")
+        if not text:
+            raise CompareError(f"--subset {spec!r}: no value given")
+
+        if ":" in text:
+            if key == "method":
+                raise CompareError(f"--subset {spec!r}: a range needs a numeric key, not method")
+            lo_text, _, hi_text = text.partition(":")
+            if not lo_text.strip() or not hi_text.strip():
+                raise CompareError(f"--subset {spec!r}: a range needs both ends, lo:hi")
+            lo, hi = (_subset_number(spec, key, v.strip()) for v in (lo_text, hi_text))
+            if lo > hi:
+                raise CompareError(f"--subset {spec!r}: empty range, {lo:g} > {hi:g}")
+            out.append((key, spec, (lo, hi)))
+        else:
+            items = [v.strip() for v in text.split(",")]
+            if not all(items):
+                raise CompareError(f"--subset {spec!r}: empty value in the list")
+            out.append((key, spec, items if key == "method"
+                        else [_subset_number(spec, key, v) for v in items]))
+    return out
+
+
+def _select(frame: pd.DataFrame, subset: list[tuple[str, str, object]], name: str) -> pd.DataFrame:
+    """The rows of ``frame`` that every subset specification admits."""
+    keep = np.ones(len(frame), bool)
+    for key, spec, values in subset:
+        col = frame[key]
+        if isinstance(values, tuple):
+            mask = ((col >= values[0]) & (col <= values[1])).to_numpy()
+        else:
+            for v in values:
+                if not (col == v).any():
+                    shown = v if isinstance(v, str) else f"{v:g}"
+                    raise CompareError(f"--subset {spec!r}: no row of the {name} has "
+                                       f"{key} = {shown}")
+            mask = col.isin(values).to_numpy()
+        keep &= mask
+    if not keep.any():
+        specs = " ".join(f"--subset {s}" for _, s, _ in subset)
+        raise CompareError(f"{specs} selects no row of the {name}")
+    return frame[keep]
+
+
+def compare(run: pd.DataFrame, baseline: pd.DataFrame, alpha: float | None = None,
+            z_max: float | None = None, subset: Sequence[str] = (),
+            names: tuple[str, str] = ("run", "baseline")) -> Comparison:
+    """Test a run's summary against a baseline's, row by row.
+
+    Parameters
+    ----------
+    run, baseline : DataFrame
+        ``summary.csv`` tables (columns ``KEYS``, ``realisations``, ``failures``, the four
+        statistics of ``CHECKED`` and their standard errors; others are ignored).
+    alpha : float, optional
+        Family-wise error rate over all tests made, by Bonferroni, with Student-t limits for
+        the z-scores (default 0.01).
+    z_max : float, optional
+        Instead of ``alpha``: an explicit per-statistic limit on ``|z|``, without multiplicity
+        control; failure counts are then tested at the same two-sided level ``2 norm.sf(z_max)``.
+    subset : sequence of str
+        ``--subset`` specifications (:func:`parse_subset`); both tables are restricted to the
+        rows every specification admits before the grids are compared.
+    names : (str, str)
+        How messages name the two tables (e.g. their file paths).
 
     Raises
     ------
+    CompareError
+        Bad options or tables (missing column, text in a numeric column, a NaN standard error
+        where the values differ, a subset selecting nothing).
     Mismatch
-        When the two summaries do not cover the same (snr_db, columns, method, mode) grid.
+        When the two (selected) summaries do not cover the same grid.
     """
-    for name, frame in (("run", run), ("baseline", baseline)):
-        missing = [c for c in KEYS + list(CHECKED) + list(CHECKED.values()) if c not in frame]
-        if missing:
-            raise Mismatch(f"{name} summary lacks columns {missing}")
-    a, b = run.set_index(KEYS), baseline.set_index(KEYS)
+    if alpha is not None and z_max is not None:
+        raise CompareError("--alpha and --z exclude each other: --alpha sets a family-wise "
+                           "limit, --z a per-statistic one")
+    if z_max is not None and not (z_max > 0 and math.isfinite(z_max)):
+        raise CompareError(f"--z = {z_max!r}: must be a finite number > 0")
+    if z_max is None:
+        alpha = DEFAULT_ALPHA if alpha is None else alpha
+        if not 0 < alpha < 1:
+            raise CompareError(f"--alpha = {alpha!r}: must be in (0, 1)")
+    selection = parse_subset(subset)
+    a, b = (_checked_table(f, n) for f, n in ((run, names[0]), (baseline, names[1])))
+    if selection:
+        a, b = _select(a, selection, "run"), _select(b, selection, "baseline")
+    a, b = a.set_index(KEYS), b.set_index(KEYS)
     only_a, only_b = a.index.difference(b.index), b.index.difference(a.index)
     if len(only_a) or len(only_b):
-        sample = (list(only_a[:3]) or list(only_b[:3]))
+        sample = list(only_a[:1]) or list(only_b[:1])
         raise Mismatch(
             f"grids differ: {len(only_a)} rows only in the run, {len(only_b)} only in the "
-            f"baseline (e.g. (snr_db, columns, method, mode) = {sample[0]})"
+            f"baseline (e.g. {_row_name(sample[0])})"
         )
     b = b.loc[a.index]
+    keys = a.index.to_frame(index=False)
+    n_a = (a.realisations - a.failures).to_numpy()
+    n_b = (b.realisations - b.failures).to_numpy()
+
     frames = []
     for stat, se in CHECKED.items():
-        x, y = a[stat].to_numpy(float), b[stat].to_numpy(float)
-        s = np.hypot(a[se].to_numpy(float), b[se].to_numpy(float))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            z = np.where(x == y, 0.0, (x - y) / s)
-        both_nan = np.isnan(x) & np.isnan(y)
-        z = np.where(both_nan, 0.0, np.where(np.isnan(z), np.inf, z))
-        frames.append(pd.DataFrame({"statistic": stat, "run": x, "baseline": y, "z": z},
-                                   index=a.index).reset_index())
-    out = pd.concat(frames, ignore_index=True)
-    out["ok"] = np.abs(out["z"]) <= z_max
-    return out
+        x, y = a[stat].to_numpy(), b[stat].to_numpy()
+        sx, sy = a[se].to_numpy(), b[se].to_numpy()
+        z = z_scores(x, y, sx, sy)
+        undefined = np.isnan(z)
+        if undefined.any():
+            i = int(np.flatnonzero(undefined)[0])
+            side = " and ".join(n for n, s in (("run", sx[i]), ("baseline", sy[i])) if s != s)
+            raise CompareError(
+                f"{_row_name(a.index[i])} {stat}: run {x[i]:.6g}, baseline {y[i]:.6g} differ "
+                f"but {se} is NaN in the {side} (failures run {a.failures.iloc[i]}/"
+                f"{a.realisations.iloc[i]}, baseline {b.failures.iloc[i]}/"
+                f"{b.realisations.iloc[i]}): no z-score can be formed")
+        tested = ~(np.isnan(x) & np.isnan(y))
+        frames.append(keys[tested].assign(statistic=stat, run=x[tested], baseline=y[tested],
+                                          se_run=sx[tested], se_baseline=sy[tested],
+                                          z=z[tested],
+                                          df=welch_df(sx, sy, n_a, n_b)[tested]))
+    z_table = pd.concat(frames, ignore_index=True)
+    f_table = keys.assign(
+        run_failures=a.failures.to_numpy(), run_realisations=a.realisations.to_numpy(),
+        baseline_failures=b.failures.to_numpy(), baseline_realisations=b.realisations.to_numpy())
+    f_table["p"] = failure_pvalue(f_table.run_failures, f_table.run_realisations,
+                                  f_table.baseline_failures, f_table.baseline_realisations)
+
+    if z_max is None:
+        tests = len(z_table) + len(f_table)
+        z_limit, p_limit = bonferroni_limits(alpha, tests)
+        z_table["limit"] = bonferroni_limits(alpha, tests, z_table.df.to_numpy())[0]
+    else:
+        z_limit, p_limit = float(z_max), float(2 * _st.norm.sf(z_max))
+        z_table["limit"] = z_limit
+    z_table["ok"] = np.abs(z_table.z) <= z_table.limit
+    f_table["ok"] = f_table.p > p_limit
+    return Comparison(z_table, f_table, alpha if z_max is None else None, z_limit, p_limit)

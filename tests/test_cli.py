@@ -1,4 +1,5 @@
 import json
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -115,49 +116,16 @@ def test_verify_prints_and_writes_claims(smoke_run):
     assert set(claims.verdict) <= {"holds", "fails", "undecided", "n/a"}
 
 
-def test_compare_against_itself_passes(smoke_run):
-    res = runner.invoke(app, ["compare", str(smoke_run), str(smoke_run)])
-    assert res.exit_code == 0, res.output
-    assert "largest |z| = 0.00" in res.output
-
-
-def test_compare_flags_a_perturbed_row(smoke_run, tmp_path):
-    base = tmp_path / "base"
-    base.mkdir()
-    (base / "manifest.json").write_bytes((smoke_run / "manifest.json").read_bytes())
-    summary = pd.read_csv(smoke_run / "summary.csv")
-    row = (summary.snr_db == 10.0) & (summary["columns"] == 100) & (summary.method == "era") \
-        & (summary["mode"] == 2)
-    # shift one mean damping by 5 of its standard errors: z = 5 / sqrt(2) = 3.5 > 3
-    summary.loc[row, "mean_damping"] += 5 * summary.loc[row, "se_mean_damping"]
-    summary.to_csv(base / "summary.csv", index=False)
-    res = runner.invoke(app, ["compare", str(smoke_run), str(base), "--z", "3"])
-    assert res.exit_code == 1, res.output
-    assert "1 outside the limit" in res.output
-    assert "snr_db=10 columns=100 method=era mode=2 mean_damping" in res.output
-    assert runner.invoke(app, ["compare", str(smoke_run), str(base), "--z", "4"]).exit_code == 0
-
-
-def test_compare_refuses_mismatched_grids(smoke_run, tmp_path):
-    base = tmp_path / "base"
-    base.mkdir()
-    (base / "manifest.json").write_bytes((smoke_run / "manifest.json").read_bytes())
-    summary = pd.read_csv(smoke_run / "summary.csv")
-    summary[summary["columns"] != 100].to_csv(base / "summary.csv", index=False)
-    res = runner.invoke(app, ["compare", str(smoke_run), str(base)])
-    assert res.exit_code == 2 and "grids differ" in res.output
-    manifest = json.loads((smoke_run / "manifest.json").read_text())
-    manifest["config"]["signal"]["dt"] = 0.1
-    (base / "manifest.json").write_text(json.dumps(manifest))
-    (base / "summary.csv").write_bytes((smoke_run / "summary.csv").read_bytes())
-    res = runner.invoke(app, ["compare", str(smoke_run), str(base)])
-    assert res.exit_code == 2 and "config signal differs" in res.output
-
-
 def test_committed_smoke_baseline_matches_a_fresh_run(smoke_run):
-    # the CI gate: a fresh smoke run against the committed baseline
-    res = runner.invoke(app, ["compare", str(smoke_run), str(ROOT / "results" / "baselines" / "smoke")])
+    # the CI gate exactly as .ci/run calls it (the other compare tests are in test_compare.py)
+    line = next(ln for ln in (ROOT / ".ci" / "run").read_text().splitlines()
+                if ln.startswith("mstd-bench compare "))
+    args = [str(smoke_run) if a == "$tmp/smoke" else a for a in shlex.split(line)[1:]]
+    assert args[1:3] == [str(smoke_run), "results/baselines/smoke"]
+    args[2] = str(ROOT / args[2])
+    res = runner.invoke(app, args)
     assert res.exit_code == 0, res.output
+    assert "family-wise alpha 0.01, Bonferroni" in res.output  # the gate controls the FWER
 
 
 def test_dask_backend_on_a_local_cluster_gives_identical_tables(smoke_run, tmp_path):
