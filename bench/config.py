@@ -27,7 +27,7 @@ from .signals import Mode, SignalModel
 
 #: Version of the stored per-realisation work and tables; part of the config hash, so work
 #: stored by an incompatible version is never mixed in.
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 METHODS = ("era", "mstd", "ls", "kung", "tls-esprit", "mstd-iter")
 #: Linear-algebra paths: "fast" (structured Gram + filtered subspace iteration, exact to its
