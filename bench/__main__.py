@@ -5,6 +5,7 @@ are still being imported, ends with one line and exit code 130 rather than a tra
 pipe (``mstd-bench verify RUN | head``) ends quietly.
 """
 
+import atexit
 import os
 import signal
 import sys
@@ -19,11 +20,14 @@ def _on_sigint(signum, frame):
 
 
 def _exit(code: int, message: str | None = None) -> None:
-    """Report and exit at once. Skipping the interpreter's finalisation is deliberate: an
-    interrupt that landed inside an extension module's import would otherwise make it exit
-    by SIGINT instead of with ``code``."""
+    """Report, run the exit handlers (joblib removes its shared-memory folders there) and exit.
+
+    The interpreter's own finalisation is skipped on purpose: an interrupt that landed inside
+    an extension module's import would make it end the process by SIGINT instead of ``code``.
+    """
     if message:
         sys.stderr.write(f"mstd-bench: {message}\n")
+    atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -246,6 +246,8 @@ def verify(
     typer.echo(f"{'claim':6} {'verdict':10} statement")
     for r in summary.itertuples():
         typer.echo(f"{r.claim:6} {r.verdict:10} {r.text}")
+        if isinstance(r.reason, str) and r.reason:
+            typer.echo(f"{'':17} why: {r.reason}")
     typer.echo("")
     typer.echo(f"{'claim':5} {'SNR':>5} {'mode':>4} {'verdict':10} {'estimate':>11} "
                f"{'95% interval':>25}  part / statistic")

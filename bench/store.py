@@ -216,6 +216,10 @@ def _manifest_of(root: Path) -> dict[str, Any] | None:
         if not isinstance(doc.get(key), kind):
             raise StoreError(f"{path}: {key} = {doc.get(key)!r} is missing or not a "
                              f"{kind.__name__}: the run directory is damaged")
+    for section in ("signal", "sweep", "estimate"):
+        if not isinstance(doc["config"].get(section), dict):
+            raise StoreError(f"{path}: config.{section} = {doc['config'].get(section)!r} is "
+                             "missing or not an object: the run directory is damaged")
     return doc
 
 

@@ -157,11 +157,26 @@ def test_dask_backend_needs_a_scheduler(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_perf_quick_measures_against_the_plain_loop(tmp_path):
-    # no timing is asserted: the oracle is that the fast path agrees with the plain loop
+def test_perf_quick_measures_against_the_plain_loop(tmp_path, monkeypatch):
+    # no timing is asserted: the oracle is that the fast path agrees with the plain loop;
+    # without --out it writes into a new temporary directory, never into results/perf
+    import tempfile
+
+    committed = {p.name: p.stat().st_mtime_ns for p in (ROOT / "results" / "perf").iterdir()}
+    made = []
+
+    def mkdtemp(prefix=""):
+        made.append(prefix)
+        return str(tmp_path)
+
+    monkeypatch.setattr(tempfile, "mkdtemp", mkdtemp)
+    monkeypatch.chdir(ROOT)
     res = runner.invoke(app, ["perf", "--config", str(SMOKE), "--quick", "--no-scaling",
-                              "--repeats", "3", "--out", str(tmp_path)])
+                              "--repeats", "3"])
     assert res.exit_code == 0, res.output
+    assert made == ["mstd-bench-perf-"] and f"written: {tmp_path / 'perf.csv'}" in res.output
+    assert {p.name: p.stat().st_mtime_ns for p in (ROOT / "results" / "perf").iterdir()} \
+        == committed
     perf = pd.read_csv(tmp_path / "perf.csv")
     thr = perf[perf.section == "throughput"]
     assert set(zip(thr.variant, thr.jobs, strict=True)) == {("loop", 1), ("fast", 1), ("fast", 2),
@@ -192,3 +207,14 @@ def test_perf_quick_measures_against_the_plain_loop(tmp_path):
     assert meta["command"] == (f"mstd-bench perf --config {SMOKE} --out {tmp_path} --repeats 3 "
                                "--quick --no-scaling")
     assert set(meta["git"]) == {"commit", "dirty"}
+
+
+def test_perf_checks_its_out_before_it_runs(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    res = runner.invoke(app, ["perf", "--config", str(SMOKE), "--quick", "--out", str(tmp_path)])
+    assert res.exit_code == 2 and "holds files other than a benchmark's (notes.txt)" in res.output
+    assert "round" not in res.output  # refused before any timing
+    (tmp_path / "f").write_text("x")
+    res = runner.invoke(app, ["perf", "--quick", "--out", str(tmp_path / "f")])
+    assert res.exit_code == 2 and "exists and is not a directory" in res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f", "notes.txt"]

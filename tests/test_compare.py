@@ -28,11 +28,14 @@ runner = CliRunner()
 def _run_dir(path: Path, summary: pd.DataFrame | None = None) -> Path:
     """A run directory holding the baseline's manifest and ``summary`` (default: its summary)."""
     path.mkdir(parents=True, exist_ok=True)
-    shutil.copy(BASE / "manifest.json", path / "manifest.json")
+    manifest = json.loads((BASE / "manifest.json").read_text())
     if summary is None:
         shutil.copy(BASE / "summary.csv", path / "summary.csv")
     else:
         summary.to_csv(path / "summary.csv", index=False)
+        # a constructed run: its manifest records the table it holds
+        manifest["outputs"]["summary.csv"] = {"rows": len(summary)}
+    (path / "manifest.json").write_text(json.dumps(manifest))
     return path
 
 
@@ -389,7 +392,11 @@ def _edit(tmp_path: Path, edit) -> Path:
     lines = (BASE / "summary.csv").read_text().splitlines()
     header = lines[0].split(",")
     r = _run_dir(tmp_path / "run")
-    (r / "summary.csv").write_text("\n".join(edit(header, lines)) + "\n")
+    edited = edit(header, lines)
+    (r / "summary.csv").write_text("\n".join(edited) + "\n")
+    manifest = json.loads((r / "manifest.json").read_text())
+    manifest["outputs"]["summary.csv"] = {"rows": max(len(edited) - 1, 0)}
+    (r / "manifest.json").write_text(json.dumps(manifest))
     return r
 
 
@@ -402,7 +409,7 @@ def _cell(header, lines, row, column, value):
 
 @pytest.mark.parametrize("edit, message", [
     (lambda h, ls: _cell(h, ls, 3, "rms_damping", "abc"),
-     "run/summary.csv: row 4, column rms_damping: 'abc' is not a number"),
+     "run/summary.csv: row 4, column 'rms_damping': 'abc' is not a number"),
     (lambda h, ls: _cell(h, ls, 5, "failures", "1.5"),
      "run/summary.csv: row 6, column failures: 1.5 is not an integer"),
     (lambda h, ls: _cell(h, ls, 5, "failures", "21"),
@@ -414,9 +421,10 @@ def _cell(header, lines, row, column, value):
     (lambda h, ls: [",".join(c for c in h if c != "failures"),
                     *(",".join(v for c, v in zip(h, ln.split(","), strict=True)
                                if c != "failures") for ln in ls[1:])],
-     "run/summary.csv lacks columns ['failures']"),
-    (lambda h, ls: [*ls[:3], ls[3] + ",1,2", *ls[4:]], "run/summary.csv: cannot read it as CSV"),
-    (lambda h, ls: [], "run/summary.csv: cannot read it as CSV"),
+     "run/summary.csv lacks the column(s) failures"),
+    (lambda h, ls: [*ls[:3], ls[3] + ",1,2", *ls[4:]],
+     "run/summary.csv is not a readable CSV table"),
+    (lambda h, ls: [], "run/summary.csv is empty (no header)"),
 ])
 def test_bad_summary_exits_2_with_one_message(tmp_path, edit, message):
     res = _gate(_edit(tmp_path, edit), BASE)
@@ -440,24 +448,24 @@ def test_nan_standard_error_where_values_differ_exits_2(tmp_path):
 
 def test_unreadable_run_directories_exit_2(tmp_path):
     res = _gate(tmp_path / "nowhere", BASE)
-    assert res.exit_code == 2 and "nowhere: no such run directory" in res.output
+    assert res.exit_code == 2 and "nowhere does not exist: expected a run directory" in res.output
     r = _run_dir(tmp_path / "nosummary")
     (r / "summary.csv").unlink()
     res = _gate(r, BASE)
-    assert res.exit_code == 2 and "summary.csv not found: is " in res.output
+    assert res.exit_code == 2 and "summary.csv not found: " in res.output
     r = _run_dir(tmp_path / "dir")
     (r / "summary.csv").unlink()
     (r / "summary.csv").mkdir()
     res = _gate(r, BASE)
-    assert res.exit_code == 2 and "dir/summary.csv: cannot read it as CSV" in res.output
+    assert res.exit_code == 2 and "dir/summary.csv is a directory" in res.output
     r = _run_dir(tmp_path / "binary")
     (r / "summary.csv").write_bytes(b"\xff\xfe\x00bad")
     res = _gate(r, BASE)
-    assert res.exit_code == 2 and "binary/summary.csv: cannot read it as CSV" in res.output
+    assert res.exit_code == 2 and "binary/summary.csv is not a readable CSV table" in res.output
     r = _run_dir(tmp_path / "json")
     (r / "manifest.json").write_text("{not json")
     res = _gate(r, BASE)
-    assert res.exit_code == 2 and "json/manifest.json: cannot read it as JSON" in res.output
+    assert res.exit_code == 2 and "json/manifest.json is not valid JSON" in res.output
     (r / "manifest.json").write_text("[1, 2]")
     res = _gate(r, BASE)
-    assert res.exit_code == 2 and "manifest.json: not a run manifest" in res.output
+    assert res.exit_code == 2 and "manifest.json holds a JSON list, not an object" in res.output

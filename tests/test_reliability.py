@@ -166,6 +166,8 @@ def test_interrupted_run_resumes_to_identical_tables(uninterrupted, tmp_path, si
     else:
         assert proc.returncode == -signal.SIGKILL
     assert not (out / "summary.csv").exists()
+    status = json.loads((out / "manifest.json").read_text())["status"]
+    assert status == ("interrupted" if sig == signal.SIGINT else "running")  # a kill is silent
     kept = len(list((out / "chunks").glob("*.npz")))
     assert kept >= 20
     res = subprocess.run(_cli("run", str(cfg), "--out", str(out)), capture_output=True, text=True)
