@@ -4,8 +4,9 @@ SISO. Every mode contributes four unknowns: amplitude ``A``, phase ``phi`` (true
 to the estimators), decay ``sigma = zeta w`` and damped frequency ``wd = w sqrt(1 - zeta^2)``.
 With ``t = k dt``, ``E = exp(-sigma t)``, the model is ``s(t) = sum A E sin(wd t + phi)`` and the
 Jacobian columns are ``dA = E sin``, ``dphi = A E cos``, ``dsigma = -t A E sin``,
-``dwd = t A E cos``. Fisher matrix ``F = J^T J / sigma_noise^2``, covariance ``F^{-1}``, and the
-delta method maps (sigma, wd) to the damping ratio and the natural frequency.
+``dwd = t A E cos``. Fisher matrix ``F = J^T J / sigma_noise^2`` for white noise (coloured
+noise below), covariance ``F^{-1}``, and the delta method maps (sigma, wd) to the damping
+ratio and the natural frequency.
 
 MIMO (p outputs, q inputs). The bound is that of the estimators' own model. Block-Hankel ERA and
 MSTD of order ``n = 2 * modes`` fit a real state-space realisation ``y_k = C A^k B`` (Juang and
@@ -29,17 +30,42 @@ is fixed at ``j = reference_input(mode)`` (the largest ``|participation|``): per
 ``p = q = 1`` this is the SISO model (``c = A exp(i phi)``). With ``u = exp((-sigma + 1j wd) t)``
 the Jacobian of channel (o, i) is ``dsigma = Im(-t c_o b_i u)``, ``dwd = Re(t c_o b_i u)``,
 ``dRe c_o = Im(b_i u)``, ``dIm c_o = Re(b_i u)``, ``dRe b_i = Im(c_o u)``,
-``dIm b_i = Re(c_o u)`` (zero in the other channels). The noise is white, Gaussian and
-independent between channels with standard deviation ``noise_sigma[o, i]``, so
+``dIm b_i = Re(c_o u)`` (zero in the other channels). The noise is Gaussian (white here,
+coloured below) and independent between channels with standard deviation ``noise_sigma[o, i]``, so
 ``F = sum_{k, o, i} J[k, o, i]^T J[k, o, i] / noise_sigma[o, i]^2``. The bound of (sigma, wd) does not
 depend on how the residues are parametrised (which entry of ``b`` is fixed, Cartesian or polar).
 A model giving every channel its own amplitude and phase has more unknowns and a larger bound
 (1.8 to 2 times on ``configs/mimo.toml``), which estimators exploiting the rank-one structure beat.
 
+Coloured noise. For Gaussian noise of covariance ``Sigma`` not depending on the parameters,
+the Fisher matrix is ``F = J^T Sigma^-1 J`` (Kay, sec. 3.9; the covariance term of the general
+Gaussian Fisher matrix vanishes, and so do the cross terms between the mean and covariance
+parameters, so a ``noise_sigma`` or ``phi`` that is unknown as well leaves the bound
+unchanged). Under a :class:`bench.noise.NoiseModel` each channel's noise is ``sigma e`` with
+``cov(e) = C``, ``C_ij = phi^|i-j|`` for AR(1) (``phi`` here the noise's AR coefficient, not a
+mode's phase; ``C = I`` for white noise), channels independent. The whitening map ``W`` of
+:meth:`bench.noise.NoiseModel.whiten`, ``(W x)_0 = x_0``,
+``(W x)_j = (x_j - phi x_{j-1}) / s`` with ``s = sqrt(1 - phi^2)``, inverts the colouring
+recursion ``e = L w`` (``w`` white, unit variance), so ``C = L L^T`` and ``C^-1 = W^T W``.
+Written out, ``W`` is lower bidiagonal with ``W_00 = 1``, ``W_jj = 1 / s`` and
+``W_{j,j-1} = -phi / s`` (j >= 1), and ``(W^T W)_ik = sum_j W_ji W_jk`` has diagonal
+``1 + phi^2 / s^2 = 1 / s^2`` (i = 0), ``(1 + phi^2) / s^2`` (0 < i < N - 1) and ``1 / s^2``
+(i = N - 1), off-diagonal ``W_{i+1,i} W_{i+1,i+1} = -phi / s^2`` and zero elsewhere: the
+tridiagonal inverse of the AR(1) correlation matrix, diagonal
+``(1, 1 + phi^2, ..., 1 + phi^2, 1) / (1 - phi^2)``, off-diagonal ``-phi / (1 - phi^2)``.
+Hence, per channel, ``J^T Sigma^-1 J = (W J / sigma)^T (W J / sigma)``: the Fisher matrix is
+that of white noise for the Jacobian whitened along time, exactly, at ``O(N)`` cost and with no
+matrix inverted. For white noise ``whiten`` returns the Jacobian itself, so the arithmetic, and
+every bound, is that of the white-noise formula to the last bit.
+
 References
 ----------
 S. M. Kay, *Fundamentals of Statistical Signal Processing: Estimation Theory*, Prentice Hall,
-1993, ch. 3 (vector-parameter bound, transformation of parameters, general Gaussian case).
+1993, ch. 3 (vector-parameter bound, transformation of parameters, general Gaussian case,
+sec. 3.9).
+
+G. E. P. Box, G. M. Jenkins, G. C. Reinsel and G. M. Ljung, *Time Series Analysis: Forecasting
+and Control*, 5th ed., Wiley, 2015, ch. 3 (the AR(1) process and its correlation).
 
 J.-N. Juang and R. S. Pappa, "An eigensystem realization algorithm for modal parameter
 identification and model reduction", *J. Guidance, Control, and Dynamics* 8(5), 620–627, 1985.
@@ -51,6 +77,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .noise import WHITE, NoiseModel
 from .signals import Mode, SignalModel
 
 
@@ -71,9 +98,14 @@ def jacobian(model: SignalModel) -> np.ndarray:
     return np.column_stack(cols)
 
 
-def fisher(model: SignalModel, noise_sigma: float) -> np.ndarray:
-    """Fisher information of the 4-per-mode parameters under white noise of std ``noise_sigma``."""
-    j = jacobian(model)
+def fisher(model: SignalModel, noise_sigma: float, noise: NoiseModel = WHITE) -> np.ndarray:
+    """Fisher information of the 4-per-mode parameters (layout of :func:`jacobian`).
+
+    ``J^T Sigma^-1 J`` for Gaussian noise of standard deviation ``noise_sigma`` (units of y)
+    and correlation given by ``noise`` (default white): the Jacobian is whitened along time
+    (module docstring); for white noise this is ``J^T J / noise_sigma^2``.
+    """
+    j = noise.whiten(jacobian(model), axis=0)
     return j.T @ j / float(noise_sigma) ** 2
 
 
@@ -150,27 +182,30 @@ def mimo_jacobian(model: SignalModel) -> np.ndarray:
     return np.concatenate(blocks, axis=-1)
 
 
-def mimo_fisher(model: SignalModel, noise_sigma) -> np.ndarray:
+def mimo_fisher(model: SignalModel, noise_sigma, noise: NoiseModel = WHITE) -> np.ndarray:
     """Fisher information of the rank-one model's parameters (layout of :func:`mimo_jacobian`).
 
     ``noise_sigma`` is the noise standard deviation per channel, shape (outputs, inputs) or
-    anything that broadcasts to it (a scalar for a 1 x 1 model); channels are independent.
+    anything that broadcasts to it (a scalar for a 1 x 1 model); channels are independent,
+    each with the correlation along time given by ``noise`` (default white), whose whitening
+    is applied to every channel's Jacobian (module docstring).
     """
     p, q = model.outputs, model.inputs
     weights = 1.0 / np.broadcast_to(np.asarray(noise_sigma, dtype=float), (p, q))
-    j = (mimo_jacobian(model) * weights[None, :, :, None]).reshape(model.samples * p * q, -1)
+    j = noise.whiten(mimo_jacobian(model), axis=0)
+    j = (j * weights[None, :, :, None]).reshape(model.samples * p * q, -1)
     return j.T @ j
 
 
-def mimo_crb(model: SignalModel, noise_sigma) -> Bound:
+def mimo_crb(model: SignalModel, noise_sigma, noise: NoiseModel = WHITE) -> Bound:
     """sqrt(CRB) of damping and natural frequency (Hz) under the rank-one residue model.
 
     The bound :func:`crb` returns for a MIMO model; also defined for a 1 x 1 model (where it
-    equals the SISO bound). ``noise_sigma`` as in :func:`mimo_fisher`.
+    equals the SISO bound). ``noise_sigma`` and ``noise`` as in :func:`mimo_fisher`.
     """
     size = 2 * (model.outputs + model.inputs)
     index = [(size * i, size * i + 1) for i in range(len(model.modes))]
-    return _bound(model, mimo_fisher(model, noise_sigma), index)
+    return _bound(model, mimo_fisher(model, noise_sigma, noise), index)
 
 
 def _bound(model: SignalModel, f_mat: np.ndarray, index: list) -> Bound:
@@ -193,7 +228,7 @@ def _bound(model: SignalModel, f_mat: np.ndarray, index: list) -> Bound:
     return Bound(zeta, freq)
 
 
-def crb(model: SignalModel, noise_sigma) -> Bound:
+def crb(model: SignalModel, noise_sigma, noise: NoiseModel = WHITE) -> Bound:
     """sqrt(CRB) of each mode's damping ratio and natural frequency (Hz).
 
     SISO: four unknowns per mode (amplitude, phase, decay, damped frequency). MIMO: the rank-one
@@ -206,8 +241,11 @@ def crb(model: SignalModel, noise_sigma) -> Bound:
     model : SignalModel
         The noise-free signal (its modes' true values).
     noise_sigma : float or ndarray
-        Standard deviation of the white Gaussian noise, in the units of ``y``; for a MIMO model
-        one per channel, shape (outputs, inputs), channels independent.
+        Standard deviation of the Gaussian noise, in the units of ``y``; for a MIMO model one
+        per channel, shape (outputs, inputs), channels independent.
+    noise : NoiseModel, optional
+        The noise's correlation along time (default white); AR(1) noise has covariance
+        ``noise_sigma^2 phi^|i-j|`` in every channel.
 
     Returns
     -------
@@ -220,10 +258,11 @@ def crb(model: SignalModel, noise_sigma) -> Bound:
 
     References
     ----------
-    S. M. Kay, *Fundamentals of Statistical Signal Processing: Estimation Theory*, 1993, ch. 3;
+    S. M. Kay, *Fundamentals of Statistical Signal Processing: Estimation Theory*, 1993, ch. 3
+    (sec. 3.9 for coloured Gaussian noise);
     J.-N. Juang and R. S. Pappa, *J. Guidance, Control, and Dynamics* 8(5), 620–627, 1985.
     """
     if model.is_mimo:
-        return mimo_crb(model, noise_sigma)
+        return mimo_crb(model, noise_sigma, noise)
     index = [(4 * i + 2, 4 * i + 3) for i in range(len(model.modes))]
-    return _bound(model, fisher(model, float(noise_sigma)), index)
+    return _bound(model, fisher(model, float(noise_sigma), noise), index)

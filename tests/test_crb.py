@@ -8,6 +8,7 @@ from conftest import note_signal, study_doc
 
 from bench.config import load_config, parse_config
 from bench.crb import crb, fisher, jacobian, mimo_fisher, mimo_jacobian
+from bench.noise import NoiseModel
 from bench.signals import Mode, SignalModel
 from bench.stats import summary_table
 from bench.sweep import run_sweep
@@ -352,3 +353,88 @@ def test_no_mimo_estimator_beats_the_bound():
     for q in ("damping", "frequency_hz"):
         eff, se = s[f"efficiency_{q}"], s[f"se_rms_{q}"] / s[f"crb_{q}"]
         assert ((eff > 1.0 - 3.0 * se) & (eff < 1.5)).all(), s
+
+
+# --- coloured noise: AR(1) ------------------------------------------------------------------
+
+AR1_PHIS = [0.5, 0.8, -0.6]
+
+
+def direct_fisher(jac, noise_sigma, model):
+    """Oracle: J^T Sigma^-1 J per channel, Sigma = sigma^2 phi^|i-j| built and solved in full.
+
+    ``jac`` is (samples, params) or (samples, p, q, params); ``noise_sigma`` broadcasts to the
+    channels.
+    """
+    n = jac.shape[0]
+    chans = jac.reshape(n, -1, jac.shape[-1])
+    sig = np.broadcast_to(np.asarray(noise_sigma, dtype=float), jac.shape[1:-1]).ravel()
+    corr = model.correlation(n)
+    f_mat = np.zeros((jac.shape[-1], jac.shape[-1]))
+    for c in range(chans.shape[1]):
+        f_mat += chans[:, c].T @ np.linalg.solve(sig[c] ** 2 * corr, chans[:, c])
+    return f_mat
+
+
+@pytest.mark.parametrize("phi", AR1_PHIS)
+def test_ar1_bound_against_the_full_covariance_siso(phi):
+    sig = note_signal()
+    s = float(sig.noise_sigma(10.0))
+    noise = NoiseModel("ar1", phi)
+    f_direct = direct_fisher(jacobian(sig), s, noise)
+    np.testing.assert_allclose(fisher(sig, s, noise), f_direct, rtol=1e-10,
+                               atol=1e-12 * np.abs(f_direct).max())
+    zeta, freq = delta_bound(sig, np.linalg.inv(f_direct),
+                             [(4 * m + 2, 4 * m + 3) for m in range(len(sig.modes))])
+    got = crb(sig, s, noise=noise)
+    np.testing.assert_allclose(got.damping, zeta, rtol=1e-10)
+    np.testing.assert_allclose(got.frequency_hz, freq, rtol=1e-10)
+
+
+@pytest.mark.parametrize("phi", AR1_PHIS)
+def test_ar1_bound_against_the_full_covariance_mimo(phi):
+    sig = mimo_config_signal()
+    s = channel_noise(sig)  # unequal per channel, so that a wrong weighting shows
+    noise = NoiseModel("ar1", phi)
+    f_direct = direct_fisher(mimo_jacobian(sig), s, noise)
+    np.testing.assert_allclose(mimo_fisher(sig, s, noise), f_direct, rtol=1e-10,
+                               atol=1e-12 * np.abs(f_direct).max())
+    size = 2 * (sig.outputs + sig.inputs)
+    zeta, freq = delta_bound(sig, np.linalg.inv(f_direct),
+                             [(size * m, size * m + 1) for m in range(len(sig.modes))])
+    got = crb(sig, s, noise=noise)
+    np.testing.assert_allclose(got.damping, zeta, rtol=1e-10)
+    np.testing.assert_allclose(got.frequency_hz, freq, rtol=1e-10)
+
+
+@pytest.mark.parametrize("make", [note_signal, mimo_config_signal])
+def test_ar1_with_phi_zero_is_the_white_bound(make):
+    sig = make()
+    s = sig.noise_sigma(10.0)
+    white, ar0 = crb(sig, s), crb(sig, s, noise=NoiseModel("ar1", 0.0))
+    np.testing.assert_allclose(ar0.damping, white.damping, rtol=1e-12)
+    np.testing.assert_allclose(ar0.frequency_hz, white.frequency_hz, rtol=1e-12)
+
+
+def test_white_noise_model_is_the_default_bit_for_bit():
+    sig = note_signal()
+    s = float(sig.noise_sigma(10.0))
+    a, b = crb(sig, s), crb(sig, s, noise=NoiseModel())
+    np.testing.assert_array_equal(a.damping, b.damping)
+    np.testing.assert_array_equal(fisher(sig, s), jacobian(sig).T @ jacobian(sig) / s**2)
+
+
+def test_ar1_bound_follows_the_noise_spectrum_at_the_modes():
+    # The Note's modes sit at 0.20 and 0.24 rad per sample, far below Nyquist (pi). AR(1)
+    # noise of unit variance has spectrum (1 - phi^2) / |1 - phi exp(-i w)|^2: about 5.0 and
+    # 4.2 times white at the modes for phi = 0.8, about 0.26 for phi = -0.6, so at the same
+    # sigma the bound grows (shrinks) roughly as the square root. Measured at 10 dB, sqrt(CRB)
+    # over white: phi = 0.8, damping 2.105 and 1.810, frequency 2.134 and 2.101 (modes 1, 2);
+    # phi = -0.6, damping 0.512 and 0.514.
+    sig = note_signal()
+    s = float(sig.noise_sigma(10.0))
+    white = crb(sig, s)
+    pos, neg = crb(sig, s, noise=NoiseModel("ar1", 0.8)), crb(sig, s, noise=NoiseModel("ar1", -0.6))
+    for got, ref in ((pos.damping, white.damping), (pos.frequency_hz, white.frequency_hz)):
+        assert np.all((got / ref > 1.6) & (got / ref < 2.4)), got / ref
+    assert np.all((neg.damping / white.damping > 0.4) & (neg.damping / white.damping < 0.65))
