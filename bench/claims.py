@@ -244,6 +244,16 @@ def _reason(parts: pd.DataFrame, verdict: str) -> str:
     return text + (f"; {more} more part{'s' if more > 1 else ''} not decided" if more else "")
 
 
+def not_applicable(why: str) -> pd.DataFrame:
+    """Claim rows for a study on which the Note's claims cannot be judged at all.
+
+    The claims are about one scenario, the Note's: a study that sweeps the signal, the noise
+    or the order has no single set of curves to judge; every claim is then ``n/a``, saying why.
+    """
+    return pd.DataFrame([_untestable(claim, "the whole claim", np.nan, 0, why)
+                         for claim in CLAIM_TEXT])
+
+
 def verdicts(claims: pd.DataFrame, headline: float | None) -> pd.DataFrame:
     """One line per claim: the verdict at the headline SNR (C3: 5 dB versus the headline).
 
@@ -254,8 +264,8 @@ def verdicts(claims: pd.DataFrame, headline: float | None) -> pd.DataFrame:
     out = []
     for claim in ("C1", "C2", "C3", "C4"):
         sel = claims[claims.claim == claim]
-        if claim != "C3" and headline is not None:
-            sel = sel[sel.snr_db == headline]
+        if claim != "C3" and headline is not None:  # parts of no one SNR apply at every SNR
+            sel = sel[(sel.snr_db == headline) | sel.snr_db.isna()]
         verdict = combine(sel.verdict)
         out.append({"claim": claim, "verdict": verdict, "text": CLAIM_TEXT[claim],
                     "reason": _reason(sel, verdict)})

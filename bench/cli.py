@@ -221,11 +221,16 @@ def reproduce(
 
 
 @_command
-def plot(run_dir: Annotated[Path, typer.Argument(help="A finished run directory.")]) -> None:
-    """Re-render a run's figures from its tables."""
+def plot(
+    run_dir: Annotated[Path, typer.Argument(help="A finished run directory.")],
+    x: Annotated[str, typer.Option(
+        "--x", help="Horizontal axis: columns (the Note's Fig. 1) or a swept field of the "
+        "study, e.g. samples or modes.2.frequency.")] = "columns",
+) -> None:
+    """Re-render a run's figures from its tables (against any of its keys with --x)."""
     from .pipeline import render
 
-    for p in render(run_dir, command=shlex.join(["mstd-bench", *sys.argv[1:]])):
+    for p in render(run_dir, command=shlex.join(["mstd-bench", *sys.argv[1:]]), x=x):
         typer.echo(str(p))
 
 
@@ -275,15 +280,12 @@ def _print_comparison(result) -> None:
     if len(bad_z) + len(bad_f):
         typer.echo(f"{len(bad_z) + len(bad_f)} outside the limit:")
 
-    def key(r) -> str:
-        return f"snr_db={r.snr_db:g} columns={r.columns} method={r.method} mode={r.mode}"
-
-    for r in bad_z.itertuples():
-        typer.echo(f"  {key(r)} {r.statistic}: run {r.run:.6g}, baseline {r.baseline:.6g}, "
-                   f"z = {r.z:.2f} (limit {r.limit:.3g})")
-    for r in bad_f.itertuples():
-        typer.echo(f"  {key(r)} failures: run {r.run_failures}/{r.run_realisations}, baseline "
-                   f"{r.baseline_failures}/{r.baseline_realisations}, p = {r.p:.3g}")
+    for _, r in bad_z.iterrows():
+        typer.echo(f"  {result.row_name(r)} {r.statistic}: run {r.run:.6g}, baseline "
+                   f"{r.baseline:.6g}, z = {r.z:.2f} (limit {r.limit:.3g})")
+    for _, r in bad_f.iterrows():
+        typer.echo(f"  {result.row_name(r)} failures: run {r.run_failures}/{r.run_realisations}, "
+                   f"baseline {r.baseline_failures}/{r.baseline_realisations}, p = {r.p:.3g}")
 
 
 @_command
@@ -316,7 +318,8 @@ def compare(
     run, base = read_run(run_dir), read_run(baseline)
     check_comparable(run.manifest, base.manifest)
     result = _compare(run.table(SUMMARY), base.table(SUMMARY), alpha=alpha, z_max=z,
-                      subset=subset or (), names=(str(run.root / SUMMARY), str(base.root / SUMMARY)))
+                      subset=subset or (), names=(str(run.root / SUMMARY), str(base.root / SUMMARY)),
+                      axes=run.key_columns())
     if fmt == "json":
         import json
 

@@ -241,6 +241,11 @@ class Comparison:
     alpha: float | None
     z_limit: float
     p_limit: float
+    keys: tuple[str, ...] = tuple(KEYS)
+
+    def row_name(self, r: pd.Series) -> str:
+        """``key=value`` of a row of either table, in key order."""
+        return _row_name(tuple(r[k] for k in self.keys), self.keys)
 
     @property
     def rows(self) -> int:
@@ -278,18 +283,17 @@ class Comparison:
             return x if math.isfinite(x) else (None if math.isnan(x) else str(x))
 
         def key(r) -> dict:
-            return {"snr_db": float(r.snr_db), "columns": int(r.columns), "method": r.method,
-                    "mode": int(r.mode)}
+            return {k: (r[k].item() if hasattr(r[k], "item") else r[k]) for k in self.keys}
 
         zt, ft = self.z_table, self.failure_table
         outside = [{**key(r), "statistic": r.statistic, "run": num(r.run),
                     "baseline": num(r.baseline), "z": num(r.z), "limit": num(r.limit)}
-                   for r in zt[~zt.ok].itertuples()]
+                   for _, r in zt[~zt.ok].iterrows()]
         outside += [{**key(r), "statistic": "failures", "run": int(r.run_failures),
                      "run_realisations": int(r.run_realisations),
                      "baseline": int(r.baseline_failures),
                      "baseline_realisations": int(r.baseline_realisations), "p": num(r.p)}
-                    for r in ft[~ft.ok].itertuples()]
+                    for _, r in ft[~ft.ok].iterrows()]
         return {
             "passed": self.passed, "rows": self.rows, "tests": self.tests,
             "z_tests": len(zt), "failure_tests": len(ft), "alpha": self.alpha,
@@ -301,14 +305,14 @@ class Comparison:
         }
 
 
-def _row_name(key: tuple) -> str:
-    snr, cols, method, mode = key
-    return f"snr_db={snr:g} columns={cols} method={method} mode={mode}"
+def _row_name(key: tuple, names: Sequence[str] = KEYS) -> str:
+    return " ".join(f"{n}={v:g}" if isinstance(v, float) else f"{n}={v}"
+                    for n, v in zip(names, key, strict=True))
 
 
-def _checked_table(frame: pd.DataFrame, name: str) -> pd.DataFrame:
+def _checked_table(frame: pd.DataFrame, name: str, keys: Sequence[str] = KEYS) -> pd.DataFrame:
     """``frame`` with numeric columns as numbers, validated; ``name`` labels the messages."""
-    missing = [c for c in [*KEYS, *COUNTS, *CHECKED, *CHECKED.values()] if c not in frame]
+    missing = [c for c in [*keys, *COUNTS, *CHECKED, *CHECKED.values()] if c not in frame]
     if missing:
         raise CompareError(f"{name} lacks columns {missing}")
     frame = frame.reset_index(drop=True).copy()
@@ -319,7 +323,7 @@ def _checked_table(frame: pd.DataFrame, name: str) -> pd.DataFrame:
         shown = repr(v) if isinstance(v, str) else f"{v:g}"
         return CompareError(f"{name}: row {i + 2}, column {col}: {shown} {rule}")
 
-    for col in _NUMERIC:
+    for col in [*_NUMERIC, *(k for k in keys if k not in KEYS)]:
         values = pd.to_numeric(frame[col], errors="coerce")
         text = values.isna() & frame[col].notna()
         if text.any():
@@ -345,11 +349,11 @@ def _checked_table(frame: pd.DataFrame, name: str) -> pd.DataFrame:
         neg = frame[se].to_numpy() < 0
         if neg.any():
             raise bad(int(np.flatnonzero(neg)[0]), se, "is negative")
-    dup = frame.duplicated(KEYS)
+    dup = frame.duplicated(list(keys))
     if dup.any():
         i = int(np.flatnonzero(dup)[0])
         raise CompareError(f"{name}: row {i + 2} repeats the row "
-                           f"{_row_name(tuple(frame.loc[i, KEYS]))}")
+                           f"{_row_name(tuple(frame.loc[i, list(keys)]), keys)}")
     return frame
 
 
@@ -365,12 +369,13 @@ def _subset_number(spec: str, key: str, text: str) -> float:
     return x
 
 
-def parse_subset(specs: Sequence[str]) -> list[tuple[str, str, object]]:
+def parse_subset(specs: Sequence[str], keys: Sequence[str] = KEYS
+                 ) -> list[tuple[str, str, object]]:
     """Parse ``--subset`` specifications into ``(key, spec, values)`` with ``values`` a list
     of values or an inclusive ``(lo, hi)`` range.
 
     ``key=v1,v2`` lists values, ``key=lo:hi`` an inclusive numeric range; keys are snr_db,
-    columns, method and mode.
+    columns, method and mode, and a swept study's axes (``keys``).
     """
     out = []
     for spec in specs:
@@ -379,11 +384,11 @@ def parse_subset(specs: Sequence[str]) -> list[tuple[str, str, object]]:
         if not sep or not key:
             raise CompareError(f"--subset {spec!r}: expected KEY=VALUES, e.g. snr_db=10, "
                                f"columns=60:100 or method=era,mstd")
-        if key not in KEYS:
-            near = difflib.get_close_matches(key, KEYS, n=1)
+        if key not in keys:
+            near = difflib.get_close_matches(key, list(keys), n=1)
             hint = f" (did you mean {near[0]!r}?)" if near else ""
             raise CompareError(f"--subset {spec!r}: unknown key {key!r}{hint}; keys are "
-                               f"{', '.join(KEYS)}")
+                               f"{', '.join(keys)}")
         if not text:
             raise CompareError(f"--subset {spec!r}: no value given")
 
@@ -429,7 +434,8 @@ def _select(frame: pd.DataFrame, subset: list[tuple[str, str, object]], name: st
 
 def compare(run: pd.DataFrame, baseline: pd.DataFrame, alpha: float | None = None,
             z_max: float | None = None, subset: Sequence[str] = (),
-            names: tuple[str, str] = ("run", "baseline")) -> Comparison:
+            names: tuple[str, str] = ("run", "baseline"),
+            axes: Sequence[str] = ()) -> Comparison:
     """Test a run's summary against a baseline's, row by row.
 
     Parameters
@@ -448,6 +454,8 @@ def compare(run: pd.DataFrame, baseline: pd.DataFrame, alpha: float | None = Non
         rows every specification admits before the grids are compared.
     names : (str, str)
         How messages name the two tables (e.g. their file paths).
+    axes : sequence of str
+        A swept study's key columns besides ``KEYS`` (its swept fields, ``column_fraction``).
 
     Raises
     ------
@@ -466,20 +474,21 @@ def compare(run: pd.DataFrame, baseline: pd.DataFrame, alpha: float | None = Non
         alpha = DEFAULT_ALPHA if alpha is None else alpha
         if not 0 < alpha < 1:
             raise CompareError(f"--alpha = {alpha!r}: must be in (0, 1)")
-    selection = parse_subset(subset)
-    a, b = (_checked_table(f, n) for f, n in ((run, names[0]), (baseline, names[1])))
+    keys = [*axes, *KEYS]
+    selection = parse_subset(subset, keys)
+    a, b = (_checked_table(f, n, keys) for f, n in ((run, names[0]), (baseline, names[1])))
     if selection:
         a, b = _select(a, selection, "run"), _select(b, selection, "baseline")
-    a, b = a.set_index(KEYS), b.set_index(KEYS)
+    a, b = a.set_index(keys), b.set_index(keys)
     only_a, only_b = a.index.difference(b.index), b.index.difference(a.index)
     if len(only_a) or len(only_b):
         sample = list(only_a[:1]) or list(only_b[:1])
         raise Mismatch(
             f"grids differ: {len(only_a)} rows only in the run, {len(only_b)} only in the "
-            f"baseline (e.g. {_row_name(sample[0])})"
+            f"baseline (e.g. {_row_name(sample[0], keys)})"
         )
     b = b.loc[a.index]
-    keys = a.index.to_frame(index=False)
+    key_frame = a.index.to_frame(index=False)
     n_a = (a.realisations - a.failures).to_numpy()
     n_b = (b.realisations - b.failures).to_numpy()
 
@@ -493,17 +502,17 @@ def compare(run: pd.DataFrame, baseline: pd.DataFrame, alpha: float | None = Non
             i = int(np.flatnonzero(undefined)[0])
             side = " and ".join(n for n, s in (("run", sx[i]), ("baseline", sy[i])) if s != s)
             raise CompareError(
-                f"{_row_name(a.index[i])} {stat}: run {x[i]:.6g}, baseline {y[i]:.6g} differ "
+                f"{_row_name(a.index[i], keys)} {stat}: run {x[i]:.6g}, baseline {y[i]:.6g} differ "
                 f"but {se} is NaN in the {side} (failures run {a.failures.iloc[i]}/"
                 f"{a.realisations.iloc[i]}, baseline {b.failures.iloc[i]}/"
                 f"{b.realisations.iloc[i]}): no z-score can be formed")
         tested = ~(np.isnan(x) & np.isnan(y))
-        frames.append(keys[tested].assign(statistic=stat, run=x[tested], baseline=y[tested],
+        frames.append(key_frame[tested].assign(statistic=stat, run=x[tested], baseline=y[tested],
                                           se_run=sx[tested], se_baseline=sy[tested],
                                           z=z[tested],
                                           df=welch_df(sx, sy, n_a, n_b)[tested]))
     z_table = pd.concat(frames, ignore_index=True)
-    f_table = keys.assign(
+    f_table = key_frame.assign(
         run_failures=a.failures.to_numpy(), run_realisations=a.realisations.to_numpy(),
         baseline_failures=b.failures.to_numpy(), baseline_realisations=b.realisations.to_numpy())
     f_table["p"] = failure_pvalue(f_table.run_failures, f_table.run_realisations,
@@ -518,4 +527,5 @@ def compare(run: pd.DataFrame, baseline: pd.DataFrame, alpha: float | None = Non
         z_table["limit"] = z_limit
     z_table["ok"] = np.abs(z_table.z) <= z_table.limit
     f_table["ok"] = f_table.p > p_limit
-    return Comparison(z_table, f_table, alpha if z_max is None else None, z_limit, p_limit)
+    return Comparison(z_table, f_table, alpha if z_max is None else None, z_limit, p_limit,
+                      tuple(keys))

@@ -6,9 +6,11 @@ field, the value and the rule. See ``configs/fig1.toml`` for the schema.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
 import hashlib
+import itertools
 import json
 import math
 import re
@@ -23,13 +25,17 @@ from .errors import UserError
 from .files import CONFIG_LIMIT, ReadError, read_bounded
 from .kernels import KERNEL_VERSION
 from .kernels.hankel import column_range, column_rule
+from .methods import BUILTIN, Method, MethodError, builtin, resolve
+from .noise import KINDS, WHITE, NoiseModel, NoiseModelError
 from .signals import Mode, SignalModel
 
 #: Version of the stored per-realisation work and tables; part of the config hash, so work
 #: stored by an incompatible version is never mixed in.
 FORMAT_VERSION = 2
 
-METHODS = ("era", "mstd", "ls", "kung", "tls-esprit", "mstd-iter")
+#: Fields that ``[sweep.axes]`` may sweep, besides ``modes.K.amplitude|frequency|damping``.
+AXES = ("samples", "dt", "order", "noise.phi")
+MAX_POINTS = 10_000
 #: Linear-algebra paths: "fast" (structured Gram + filtered subspace iteration, exact to its
 #: convergence test, plain-SVD fallback), "svd" (batched LAPACK SVD), "loop" (one full SVD per
 #: realisation: the plain baseline).
@@ -49,23 +55,51 @@ class ConfigError(UserError, ValueError):
 
 
 @dataclass(frozen=True)
+class Axis:
+    """One swept field of ``[sweep.axes]``: its name, exactly as written, and its values."""
+
+    field: str
+    values: tuple[float | int, ...]
+
+
+@dataclass(frozen=True)
 class Sweep:
-    """The Monte Carlo grid: column counts x SNRs, ``realisations`` noise draws from ``seed``."""
+    """The Monte Carlo grid: column counts x SNRs, ``realisations`` noise draws from ``seed``.
+
+    ``fractions`` is set when the column counts were given relative to the record length
+    (``columns = {fractions = [...]}``: ``c = round(fraction * N)``); ``columns`` then holds
+    the resolved counts.
+    """
 
     columns: tuple[int, ...]
     snr_db: tuple[float, ...]
     realisations: int
     seed: int
+    fractions: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
 class Estimate:
-    """Which estimators run, at which model order (twice the number of modes sought)."""
+    """Which estimators run, at which model order (twice the number of modes sought).
+
+    ``plugins`` are the config's ``[estimate.plugins]`` (name -> specification, file paths made
+    absolute); ``external`` the resolved non-built-in estimators among ``methods``, whose
+    identities key the stored work.
+    """
 
     methods: tuple[str, ...]
     order: int
     algorithm: str = "fast"
     reference: str = "mstd"
+    plugins: tuple[tuple[str, str], ...] = ()
+    external: tuple[Method, ...] = ()
+
+    def method(self, name: str) -> Method:
+        """The resolved estimator ``name`` (built-in or external)."""
+        for m in self.external:
+            if m.name == name:
+                return m
+        return builtin(name)
 
 
 @dataclass(frozen=True)
@@ -78,32 +112,77 @@ class Run:
 
 @dataclass(frozen=True)
 class Config:
-    """A validated study."""
+    """A validated study.
+
+    A study with ``[sweep.axes]`` has ``axes`` and one plain study per combination of their
+    values in ``points`` (the Cartesian product, the last axis varying fastest); its own
+    signal, order and column counts are those of the first point. A plain study has neither.
+    """
 
     name: str
     signal: SignalModel
     sweep: Sweep
     estimate: Estimate
     run: Run
+    noise: NoiseModel = WHITE
+    axes: tuple[Axis, ...] = ()
+    points: tuple[Config, ...] = ()
+
+    @property
+    def n_points(self) -> int:
+        """Scenario points of the study (1 for a plain study)."""
+        return len(self.points) or 1
+
+    def point(self, i: int) -> Config:
+        """The plain study of point ``i``."""
+        return self.points[i] if self.points else self
+
+    def point_values(self, i: int) -> dict[str, float | int]:
+        """The swept fields' values at point ``i``, by field name."""
+        values = itertools.product(*(a.values for a in self.axes)) if self.axes else [()]
+        combo = next(itertools.islice(values, i, None))
+        return {a.field: v for a, v in zip(self.axes, combo, strict=True)}
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved config as plain data (TOML/JSON-able)."""
-        d = dataclasses.asdict(self)
+        """The resolved config as plain data: a config document (TOML/JSON-able) that
+        :func:`parse_config` reads back into this study."""
+        d = {"name": self.name}
+        sig = self.signal
+        d["signal"] = {"samples": sig.samples, "dt": sig.dt, "frequency_unit": sig.frequency_unit}
         # MIMO fields appear only in MIMO studies, so a SISO study's hash never changes
+        if sig.is_mimo:
+            d["signal"].update(outputs=sig.outputs, inputs=sig.inputs)
         d["signal"]["modes"] = [{k: (list(v) if isinstance(v, tuple) else v)
-                                 for k, v in m.items() if v is not None}
-                                for m in d["signal"]["modes"]]
-        if not self.signal.is_mimo:
-            del d["signal"]["outputs"], d["signal"]["inputs"]
-        for sec in ("sweep", "estimate"):
-            d[sec] = {k: list(v) if isinstance(v, tuple) else v for k, v in d[sec].items()}
+                                 for k, v in dataclasses.asdict(m).items() if v is not None}
+                                for m in sig.modes]
+        sw = self.sweep
+        d["sweep"] = {"columns": ({"fractions": list(sw.fractions)} if sw.fractions
+                                  else list(sw.columns)),
+                      "snr_db": list(sw.snr_db), "realisations": sw.realisations,
+                      "seed": sw.seed}
+        if self.axes:
+            d["sweep"]["axes"] = {a.field: list(a.values) for a in self.axes}
+        if self.noise != WHITE:
+            d["noise"] = {"kind": self.noise.kind, "phi": self.noise.phi}
+        est = self.estimate
+        d["estimate"] = {"methods": list(est.methods), "order": est.order,
+                         "algorithm": est.algorithm, "reference": est.reference}
+        if est.plugins:
+            d["estimate"]["plugins"] = dict(est.plugins)
+        d["run"] = {"jobs": self.run.jobs, "chunk": self.run.chunk}
         return d
+
+    def identities(self) -> list[dict]:
+        """Identities of the external estimators (what keys their stored work)."""
+        return [m.identity() for m in self.estimate.external]
 
     def study_hash(self) -> str:
         """Hash of everything that determines the results: the config without ``[run]``, the
-        storage format version and the kernel version."""
+        external estimators' identities, the storage format version and the kernel version."""
         d = self.to_dict()
         del d["run"]
+        if self.estimate.external:
+            d["estimate"]["identities"] = self.identities()
         d["format_version"] = FORMAT_VERSION
         d["kernel_version"] = KERNEL_VERSION
         blob = json.dumps(d, sort_keys=True, separators=(",", ":"))
@@ -207,8 +286,9 @@ def _modes(raw: Any, unit: str, dt: float, source: str | None,
 
 
 def _columns(raw: Any, samples: int, order: int, outputs: int, inputs: int,
-             source: str | None) -> tuple[int, ...]:
-    """The column counts, each checked against :func:`column_range` before any is listed."""
+             source: str | None) -> tuple[tuple[int, ...], tuple[float, ...] | None]:
+    """The column counts (and fractions, if given so), each checked against
+    :func:`column_range` before any is listed."""
     field = "sweep.columns"
     lo, hi = column_range(samples, order, outputs, inputs)
 
@@ -216,6 +296,29 @@ def _columns(raw: Any, samples: int, order: int, outputs: int, inputs: int,
         if not lo <= c <= hi:
             raise ConfigError(name, c, column_rule(samples, c, order, outputs, inputs), source)
 
+    if isinstance(raw, dict) and "fractions" in raw:
+        _unknown(raw, ("fractions",), field + ".", source)
+        fr = raw["fractions"]
+        if not isinstance(fr, list) or not fr:
+            raise ConfigError(field + ".fractions", fr, "must be a non-empty list of numbers "
+                              "in (0, 1)", source)
+        fractions = tuple(_float(v, f"{field}.fractions[{i}]", source) for i, v in enumerate(fr))
+        _no_duplicates(fractions, field + ".fractions", source)
+        cols = []
+        for i, f in enumerate(fractions):
+            if not 0 < f < 1:
+                raise ConfigError(f"{field}.fractions[{i}]", f, "must be in (0, 1)", source)
+            c = round(f * samples)
+            if not lo <= c <= hi:
+                raise ConfigError(f"{field}.fractions[{i}]", f, f"gives c = round({f:g} x "
+                                  f"{samples}) = {c}, which "
+                                  + column_rule(samples, c, order, outputs, inputs), source)
+            cols.append(c)
+        if len(set(cols)) < len(cols):
+            raise ConfigError(field + ".fractions", list(fractions), f"give the column counts "
+                              f"{cols} for samples={samples}: two fractions round to the same "
+                              "count", source)
+        return tuple(cols), fractions
     if isinstance(raw, dict):
         _unknown(raw, ("start", "stop", "step"), field + ".", source)
         start = _int(_required(raw, "start", field + ".", source), field + ".start", source, 1)
@@ -226,14 +329,15 @@ def _columns(raw: Any, samples: int, order: int, outputs: int, inputs: int,
         check(start, field + ".start")
         last = start + (stop - start) // step * step  # arithmetic: nothing is listed yet
         check(last, field + ".stop" if last == stop else field)
-        return tuple(range(start, stop + 1, step))
+        return tuple(range(start, stop + 1, step)), None
     if isinstance(raw, list) and raw:
         cols = tuple(_int(v, f"{field}[{i}]", source, 1) for i, v in enumerate(raw))
         _no_duplicates(cols, field, source)
         for c in cols:
             check(c, field)
-        return cols
-    raise ConfigError(field, raw, "must be {start, stop, step} or a non-empty list", source)
+        return cols, None
+    raise ConfigError(field, raw, "must be {start, stop, step}, {fractions} or a non-empty "
+                      "list", source)
 
 
 def _check_power(signal: SignalModel, source: str | None) -> None:
@@ -289,19 +393,41 @@ def _snr(raw: Any, source: str | None) -> tuple[float, ...]:
     return snr
 
 
+def _plugins(est: dict, source: str | None) -> dict[str, str]:
+    raw = est.get("plugins", {})
+    if not isinstance(raw, dict):
+        raise ConfigError("estimate.plugins", raw, "must be a table of name = "
+                          "\"module:function\" or \"file.py:function\"", source)
+    for name, spec in raw.items():
+        field = f"estimate.plugins.{name}"
+        if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_.-]*", name):
+            raise ConfigError(field, spec, "the name must be letters, digits, '.', '_' or '-'",
+                              source)
+        if name in BUILTIN:
+            raise ConfigError(field, spec, f"{name!r} is a built-in estimator; give the "
+                              "plugin another name", source)
+        if not isinstance(spec, str):
+            raise ConfigError(field, spec, "must be a string \"module:function\" or "
+                              "\"file.py:function\"", source)
+    return dict(raw)
+
+
 def _estimate(doc: dict, signal: SignalModel, source: str | None) -> Estimate:
     est = _table(doc, "estimate", source, required=False)
-    _unknown(est, ("methods", "order", "algorithm", "reference"), "estimate.", source)
+    _unknown(est, ("methods", "order", "algorithm", "reference", "plugins"), "estimate.", source)
+    plugins = _plugins(est, source)
     methods_raw = est.get("methods", ["era", "mstd"])
     if not isinstance(methods_raw, list) or not methods_raw:
         raise ConfigError("estimate.methods", methods_raw, "must be a non-empty list", source)
+    base = Path(source).resolve().parent if source else Path.cwd()
+    resolved = []
     for i, m in enumerate(methods_raw):
-        if m not in METHODS:
-            hint = difflib.get_close_matches(str(m), METHODS, n=1)
-            rule = f"unknown method; known: {', '.join(METHODS)}"
-            if hint:
-                rule += f" (did you mean {hint[0]!r}?)"
-            raise ConfigError(f"estimate.methods[{i}]", m, rule, source)
+        if not isinstance(m, str):
+            raise ConfigError(f"estimate.methods[{i}]", m, "must be a method name", source)
+        try:
+            resolved.append(resolve(m, plugins, base))
+        except MethodError as exc:
+            raise ConfigError(f"estimate.methods[{i}]", m, str(exc), source) from None
     methods = tuple(methods_raw)
     _no_duplicates(methods, "estimate.methods", source)
     order = _int(est.get("order", 2 * len(signal.modes)), "estimate.order", source, 2)
@@ -316,22 +442,104 @@ def _estimate(doc: dict, signal: SignalModel, source: str | None) -> Estimate:
         raise ConfigError("estimate.algorithm", algorithm,
                           f"must be one of {', '.join(ALGORITHMS)}", source)
     if signal.is_mimo:
-        for i, m in enumerate(methods):
-            if m not in ("era", "mstd"):
-                raise ConfigError(f"estimate.methods[{i}]", m,
-                                  "MIMO studies support era and mstd only", source)
-    return Estimate(methods, order, algorithm, reference)
+        for i, m in enumerate(resolved):
+            if not m.mimo:
+                raise ConfigError(f"estimate.methods[{i}]", m.name,
+                                  "has no MIMO form (MIMO studies support era, mstd and "
+                                  "estimators that declare estimate.mimo = True)", source)
+    used = {m.name for m in resolved}
+    # file paths made absolute: the resolved config must mean the same from any directory
+    specs = tuple((m.name, m.target if m.kind == "plugin" and m.target.startswith("/")
+                   else plugins[m.name]) for m in resolved if m.name in plugins and m.name in used)
+    return Estimate(methods, order, algorithm, reference, specs,
+                    tuple(m for m in resolved if not m.builtin))
 
 
 def _sweep(doc: dict, signal: SignalModel, order: int, source: str | None) -> Sweep:
     sw = _table(doc, "sweep", source)
-    _unknown(sw, ("columns", "snr_db", "realisations", "seed"), "sweep.", source)
-    columns = _columns(_required(sw, "columns", "sweep.", source), signal.samples, order,
-                       signal.outputs, signal.inputs, source)
+    _unknown(sw, ("columns", "snr_db", "realisations", "seed", "axes"), "sweep.", source)
+    columns, fractions = _columns(_required(sw, "columns", "sweep.", source), signal.samples,
+                                  order, signal.outputs, signal.inputs, source)
     snr = _snr(_required(sw, "snr_db", "sweep.", source), source)
     reals = _int(_required(sw, "realisations", "sweep.", source), "sweep.realisations", source, 1)
     seed = _int(_required(sw, "seed", "sweep.", source), "sweep.seed", source, 0)
-    return Sweep(columns, snr, reals, seed)
+    return Sweep(columns, snr, reals, seed, fractions)
+
+
+_MODE_AXIS = re.compile(r"modes\.([1-9][0-9]*)\.(amplitude|frequency|damping)")
+
+
+def _axes(doc: dict, source: str | None) -> tuple[Axis, ...]:
+    """``[sweep.axes]``: known fields, non-empty lists of distinct values (the values' own
+    rules are checked point by point, by the same code as the fields')."""
+    sw = doc.get("sweep")
+    raw = sw.get("axes", {}) if isinstance(sw, dict) else {}
+    if not isinstance(raw, dict):
+        raise ConfigError("sweep.axes", raw, "must be a table of field = [values]", source)
+    modes = doc.get("signal", {}).get("modes") if isinstance(doc.get("signal"), dict) else None
+    n_modes = len(modes) if isinstance(modes, list) else 0
+    axes, count = [], 1
+    for field, values in raw.items():
+        name = f"sweep.axes.{field}"
+        m = _MODE_AXIS.fullmatch(field)
+        if field not in AXES and not m:
+            hint = difflib.get_close_matches(field, AXES + ("modes.1.frequency",), n=1)
+            raise ConfigError(name, values, "not a field that can be swept; expected "
+                              f"{', '.join(AXES)} or modes.K.amplitude|frequency|damping (K "
+                              "counts modes from 1)"
+                              + (f" (did you mean {hint[0]!r}?)" if hint else ""), source)
+        if m and int(m.group(1)) > n_modes:
+            raise ConfigError(name, values, f"signal.modes has {n_modes} mode(s); mode numbers "
+                              "count from 1", source)
+        if not isinstance(values, list) or not values:
+            raise ConfigError(name, values, "must be a non-empty list of values", source)
+        for i, v in enumerate(values):
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise ConfigError(f"{name}[{i}]", v, "must be a number", source)
+        _no_duplicates(tuple(values), name, source)
+        count *= len(values)
+        if count > MAX_POINTS:
+            raise ConfigError("sweep.axes", {a.field: len(a.values) for a in axes} | {
+                field: len(values)}, f"more than {MAX_POINTS:,} combinations", source)
+        axes.append(Axis(field, tuple(values)))
+    return tuple(axes)
+
+
+def _substitute(doc: dict, axes: tuple[Axis, ...], combo: tuple) -> dict:
+    """A copy of ``doc`` without ``[sweep.axes]``, with each swept field set to its value."""
+    out = copy.deepcopy(doc)
+    del out["sweep"]["axes"]
+    for axis, value in zip(axes, combo, strict=True):
+        m = _MODE_AXIS.fullmatch(axis.field)
+        if m:
+            mode = out["signal"]["modes"][int(m.group(1)) - 1]
+            if isinstance(mode, dict):
+                mode[m.group(2)] = value
+        elif axis.field == "order":
+            out.setdefault("estimate", {})["order"] = value
+        elif axis.field.startswith("noise."):
+            out.setdefault("noise", {})[axis.field.split(".", 1)[1]] = value
+        else:
+            out.setdefault("signal", {})[axis.field] = value
+    return out
+
+
+def _noise(doc: dict, source: str | None) -> NoiseModel:
+    raw = _table(doc, "noise", source, required=False)
+    _unknown(raw, ("kind", "phi"), "noise.", source)
+    kind = raw.get("kind", "white")
+    if kind not in KINDS:
+        raise ConfigError("noise.kind", kind, f"must be one of {', '.join(KINDS)}", source)
+    if kind == "white" and "phi" in raw:
+        raise ConfigError("noise.phi", raw["phi"], 'applies to kind = "ar1" only', source)
+    if kind == "ar1" and "phi" not in raw:
+        raise ConfigError("noise.phi", None, 'missing: kind = "ar1" needs phi, |phi| < 1',
+                          source)
+    phi = _float(raw.get("phi", 0.0), "noise.phi", source)
+    try:
+        return NoiseModel(kind, phi)
+    except NoiseModelError as exc:
+        raise ConfigError(f"noise.{exc.field}", exc.value, exc.rule, source) from None
 
 
 def _run(doc: dict, source: str | None) -> Run:
@@ -365,12 +573,27 @@ def _check_size(signal: SignalModel, sweep: Sweep, estimate: Estimate,
             "or split the study by seed", source)
 
 
+def _parse_plain(doc: dict, source: str | None) -> Config:
+    name = _name(doc, source)
+    signal = _signal(doc, source)
+    estimate = _estimate(doc, signal, source)
+    sweep = _sweep(doc, signal, estimate.order, source)
+    run = _run(doc, source)
+    noise = _noise(doc, source)
+    _check_size(signal, sweep, estimate, source)
+    _check_power(signal, source)  # after the size rules: it evaluates the whole record
+    return Config(name=name, signal=signal, sweep=sweep, estimate=estimate, run=run,
+                  noise=noise)
+
+
 def parse_config(doc: dict, source: str | None = None) -> Config:
     """Validate a config document (as read from TOML) and build a :class:`Config`.
 
     Sections are checked in dependency order (the signal, then the estimate, whose order the
     column counts depend on, then the sweep and the run), and sizes by arithmetic before the
     signal is evaluated, so that validation itself never allocates per column or per sample.
+    A study with ``[sweep.axes]`` is validated point by point, by the same rules; a combination
+    that is impossible is refused naming it.
 
     Raises
     ------
@@ -379,15 +602,29 @@ def parse_config(doc: dict, source: str | None = None) -> Config:
     """
     if not isinstance(doc, dict):
         raise ConfigError("<document>", doc, "must be a table", source)
-    _unknown(doc, ("name", "signal", "sweep", "estimate", "run"), "", source)
-    name = _name(doc, source)
-    signal = _signal(doc, source)
-    estimate = _estimate(doc, signal, source)
-    sweep = _sweep(doc, signal, estimate.order, source)
-    run = _run(doc, source)
-    _check_size(signal, sweep, estimate, source)
-    _check_power(signal, source)  # after the size rules: it evaluates the whole record
-    return Config(name=name, signal=signal, sweep=sweep, estimate=estimate, run=run)
+    _unknown(doc, ("name", "signal", "noise", "sweep", "estimate", "run"), "", source)
+    axes = _axes(doc, source)
+    if not axes:
+        if isinstance(doc.get("sweep"), dict) and "axes" in doc["sweep"]:
+            doc = {**doc, "sweep": {k: v for k, v in doc["sweep"].items() if k != "axes"}}
+        return _parse_plain(doc, source)
+    points = []
+    for combo in itertools.product(*(a.values for a in axes)):
+        try:
+            points.append(_parse_plain(_substitute(doc, axes, combo), source))
+        except ConfigError as exc:
+            where = ", ".join(f"{a.field}={v!r}" for a, v in zip(axes, combo, strict=True))
+            raise ConfigError(exc.field, exc.value, f"{exc.rule} (at the combination {where} "
+                              "of sweep.axes)", source) from None
+    first = points[0]
+    need = 16 * len(points) * first.sweep.realisations * len(first.sweep.columns) * len(
+        first.sweep.snr_db) * len(first.estimate.methods) * len(first.signal.modes)
+    if need > MAX_RESULT_BYTES:
+        raise ConfigError("sweep.axes", {a.field: len(a.values) for a in axes},
+                          f"{len(points)} points' per-realisation results would need "
+                          f"{need / 2**30:.1f} GiB of memory (limit "
+                          f"{MAX_RESULT_BYTES / 2**30:.0f} GiB)", source)
+    return dataclasses.replace(first, axes=axes, points=tuple(points))
 
 
 def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> Config:

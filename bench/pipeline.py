@@ -21,6 +21,7 @@ from .store import (
     DIFFERENCES,
     SUMMARY,
     TABLES,
+    TIMING,
     TRENDS,
     Run,
     RunStore,
@@ -178,18 +179,18 @@ def _work(store: RunStore, runner, units, reporter: Reporter) -> RunOutcome:
         reporter.advance(1)
 
     runner.run(config, todo, finished)
-    sweep = assemble(config, results)
-    tables = {SUMMARY: stats.summary_table(config, sweep),
-              DIFFERENCES: stats.differences_table(config, sweep),
-              TRENDS: stats.trends_table(config, sweep)}
-    if claims.applies(config.estimate.methods, config.estimate.reference):
+    found = stats.study_tables(config, [assemble(config, results, p)
+                                        for p in range(config.n_points)])
+    tables = {SUMMARY: found["summary"], DIFFERENCES: found["differences"],
+              TRENDS: found["trends"], TIMING: stats.timing_table(results)}
+    if not config.axes and claims.applies(config.estimate.methods, config.estimate.reference):
         tables[CLAIMS] = claims.evaluate(tables[SUMMARY], tables[DIFFERENCES], tables[TRENDS],
                                          config.signal.samples)
     for name, table in tables.items():
         store.write_table(name, table)
     figures = []
-    for stem, fig in _figures(tables[SUMMARY], tables[DIFFERENCES],
-                              Run(store.root, store.manifest).title()):
+    for stem, fig in _figures(Run(store.root, store.manifest), tables[SUMMARY],
+                              tables[DIFFERENCES]):
         for path in plotting.save(fig, store.root / stem, FORMATS):
             store.record(path.name)
             figures.append(path)
@@ -207,19 +208,37 @@ def _work(store: RunStore, runner, units, reporter: Reporter) -> RunOutcome:
     )
 
 
-def _figures(summary: pd.DataFrame, differences: pd.DataFrame, title: str):
-    """(stem, figure) pairs rendered from a run's tables."""
+def _figures(run: Run, summary: pd.DataFrame, differences: pd.DataFrame, x: str = "columns"):
+    """(stem, figure) pairs rendered from a run's tables, against ``x``."""
+    keys = tuple(run.key_columns())
+    sig = run.config["signal"]
+    mimo = sig.get("outputs", 1) * sig.get("inputs", 1) > 1
+    xlabel = ("block column count c (block columns of $H_1$)" if mimo
+              else "Hankel column count c (columns of $H_1$)")
+    suffix = "" if x == "columns" else f"-vs-{x}"
+    kw = dict(title=run.title(), x=x, keys=keys, xlabel=xlabel)
     if not differences.empty:
-        yield "fig1", plotting.plot_fig1(differences, title=title)
+        yield ("fig1" if x == "columns" else "differences" + suffix,
+               plotting.plot_differences(differences, **kw))
     if "efficiency_damping" in summary:
-        yield "efficiency", plotting.plot_efficiency(summary, title=title)
+        yield "efficiency" + suffix, plotting.plot_efficiency(summary, **kw)
 
 
-def render(out: Path, command: str | None = None) -> list[Path]:
-    """(Re-)render a finished run directory's figures from its tables."""
+def render(out: Path, command: str | None = None, x: str = "columns") -> list[Path]:
+    """(Re-)render a finished run directory's figures from its tables, against ``x``
+    (``columns``, the default, gives the Note's Fig. 1; or any swept field of the study).
+
+    Raises
+    ------
+    StoreError
+        When ``out`` is not a finished, intact run directory, or ``x`` is not one of its keys.
+    """
     run = read_run(out)
+    allowed = ["columns", *run.key_columns()]
+    if x not in allowed:
+        raise StoreError(f"--x = {x!r}: must be one of this run's keys: {', '.join(allowed)}")
     summary, differences = run.table(SUMMARY), run.table(DIFFERENCES)
-    figures = list(_figures(summary, differences, run.title()))
+    figures = list(_figures(run, summary, differences, x))
     written = []
     with locked(run, command):
         for stem, fig in figures:
@@ -249,8 +268,14 @@ def verify(out: Path, ratio: float = 0.5,
     if not claims.applies(methods, reference):
         raise StoreError(f"{run.root}: the Note's claims are about ERA - MSTD, but this run's "
                          f"methods are {methods} with reference {reference!r}")
-    judged = claims.evaluate(run.table(SUMMARY), run.table(DIFFERENCES), run.table(TRENDS),
-                             run.config["signal"]["samples"], ratio=ratio)
+    swept = list(run.config["sweep"].get("axes") or {})
+    if swept:
+        judged = claims.not_applicable(
+            f"the study sweeps {', '.join(swept)}; the Note's claims are about one scenario, so "
+            "judge a point by running it as a study of its own")
+    else:
+        judged = claims.evaluate(run.table(SUMMARY), run.table(DIFFERENCES), run.table(TRENDS),
+                                 run.config["signal"]["samples"], ratio=ratio)
     with locked(run, command):
         write_csv(run.root / CLAIMS, judged)
         update_outputs(run, {CLAIMS: len(judged)})

@@ -1,162 +1,226 @@
-"""Figures rendered from a run's tables; nothing here computes what the tables do not hold."""
+"""Figures rendered from a run's tables; nothing here computes what the tables do not hold.
+
+Conventions shared by every figure: one colour per method (the same in every figure), one line
+style per SNR, one row of panels per mode (and per combination of a swept study's other keys),
+shaded bands for the tables' 95 % intervals and ``x`` where some realisations failed. Figures
+are :class:`matplotlib.figure.Figure` objects, built without pyplot's global state, and
+:func:`save` writes them atomically.
+"""
 
 from __future__ import annotations
 
+import zlib
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from .files import atomic_write
 
 _LINESTYLES = ["-", "--", ":", "-."]
-_COLOURS = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown"]
-
-
+#: Colours of the built-in estimators; other methods get one from _PALETTE by name.
+_METHOD_COLOURS = {"era": "tab:blue", "mstd": "tab:red", "ls": "tab:brown", "kung": "tab:green",
+                   "tls-esprit": "tab:purple", "mstd-iter": "tab:orange"}
+_PALETTE = ["tab:cyan", "tab:olive", "tab:pink", "tab:gray", "darkgoldenrod", "teal", "navy",
+            "maroon"]
+#: Most rows of panels a figure draws (a large swept study is cut, and says so).
+MAX_ROWS = 16
 #: Metadata that would make the files differ from run to run (dates, versions) left out.
 _METADATA = {"png": {"Software": None},
              "pdf": {"CreationDate": None, "Producer": None, "Creator": None}}
 
 
+def colour(method: str) -> str:
+    """The colour of ``method`` in every figure."""
+    if method in _METHOD_COLOURS:
+        return _METHOD_COLOURS[method]
+    return _PALETTE[zlib.crc32(method.encode()) % len(_PALETTE)]
+
+
 def save(fig: Figure, stem: Path, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
     """Write ``fig`` as ``stem.<format>`` for each format, atomically; returns the paths."""
+    stem = Path(stem)
     paths = []
     for fmt in formats:
-        path = Path(stem).with_suffix("." + fmt)
+        path = stem.parent / f"{stem.name}.{fmt}"  # not with_suffix: a stem may hold dots
         atomic_write(path, lambda p, fmt=fmt: fig.savefig(
             p, format=fmt, dpi=150, metadata=_METADATA.get(fmt)))
         paths.append(path)
     return paths
 
 
-def plot_fig1(differences: pd.DataFrame, title: str | None = None) -> Figure:
-    """The Note's Fig. 1: method minus reference of mean damping and of RMS damping error.
+def _groups(table: pd.DataFrame, keys: list[str]) -> list[tuple[tuple, pd.DataFrame]]:
+    """Rows of ``table`` by the values of ``keys`` (in order of appearance)."""
+    if not keys:
+        return [((), table)]
+    return [(k if isinstance(k, tuple) else (k,), g)
+            for k, g in table.groupby(keys, sort=False)]
 
-    Shaded bands are the tables' paired 95 % intervals (``*_ci_low`` / ``*_ci_high``), where
-    present.
+
+def _label(keys: list[str], values: tuple) -> str:
+    return ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+                     for k, v in zip(keys, values, strict=True))
+
+
+def _others(table: pd.DataFrame, x: str, keys: tuple[str, ...]) -> list[str]:
+    """The keys that make rows of panels when ``x`` is on the horizontal axis: every key but
+    ``x``; the column count counts as a key (through its fraction of the record length, where
+    the study gives it so) unless it is ``x``."""
+    column_key = "column_fraction" if "column_fraction" in keys else "columns"
+    candidates = [k for k in keys if k != "column_fraction"] + [column_key]
+    return [k for k in candidates if k in table and k != x
+            and not (x == "columns" and k == "column_fraction")]
+
+
+def _rows(table: pd.DataFrame, keys: list[str]) -> tuple[list, str]:
+    """Panel rows (mode x other keys), at most MAX_ROWS, and a note when cut."""
+    rows = _groups(table, ["mode", *keys])
+    note = ""
+    if len(rows) > MAX_ROWS:
+        note = f" (first {MAX_ROWS} of {len(rows)} panel rows)"
+        rows = rows[:MAX_ROWS]
+    return rows, note
+
+
+def _legend(fig: Figure, methods: list[str], snrs: list, band: str, failures: bool,
+            reference: str | None = None) -> None:
+    handles = [Line2D([], [], color=colour(m), label=m.upper() + (f" − {reference.upper()}"
+                                                                    if reference else ""))
+               for m in methods]
+    handles += [Line2D([], [], color="black", linestyle=_LINESTYLES[i % 4], label=f"{s:g} dB")
+                for i, s in enumerate(snrs)]
+    handles.append(Patch(color="gray", alpha=0.25, label=band))
+    if failures:
+        handles.append(Line2D([], [], color="black", marker="x", linestyle="",
+                              label="some realisations failed"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6),
+               fontsize=8, frameon=False)
+
+
+def _line(ax, x, y, lo, hi, short, method: str, style: str, few: bool) -> None:
+    c = colour(method)
+    ax.plot(x, y, color=c, linestyle=style, marker="o" if few else None, markersize=4)
+    if lo is not None:
+        ax.fill_between(x, lo, hi, color=c, alpha=0.15, linewidth=0)
+    if short.any():
+        ax.plot(x[short], y[short], "x", color=c, markersize=6)
+
+
+def plot_differences(differences: pd.DataFrame, title: str | None = None, x: str = "columns",
+                     keys: tuple[str, ...] = (), xlabel: str | None = None) -> Figure:
+    """Method minus reference of mean damping and of RMS damping error (the Note's Fig. 1).
 
     Parameters
     ----------
     differences : DataFrame
         ``differences.csv`` of a run.
     title : str, optional
+    x : str
+        The table column on the horizontal axis: ``columns`` (Fig. 1) or a swept field.
+    keys : tuple of str
+        A swept study's key columns; every key other than ``x`` (``columns`` included when
+        ``x`` is another) makes rows of panels, one per value.
+    xlabel : str, optional
+        Label of the horizontal axis (default: the Hankel column count).
 
     Returns
     -------
     Figure
+        Two panels per row (mean damping, RMS damping error), a row per mode and combination
+        of the other keys; several methods against one reference share a symmetric-log axis.
     """
-    pairs_all = list(dict.fromkeys(zip(differences.method, differences.reference, strict=True)))
-    if len(pairs_all) > 1:
-        return _plot_many(differences, title)
-    fig = Figure(figsize=(11, 4.2), layout="constrained")
-    axes = fig.subplots(1, 2)
-    panels = [("diff_mean_damping", "mean damping ratio"), ("diff_rms_damping", "RMS damping error")]
+    others = _others(differences, x, keys)
+    rows, note = _rows(differences, others)
     snrs = list(dict.fromkeys(differences.snr_db))
-    modes = sorted(differences["mode"].unique())
-    pairs = list(dict.fromkeys(zip(differences.method, differences.reference, strict=True)))
-    # points where some realisations failed (fewer paired estimates) are marked with x
-    full = differences["paired"].max() if "paired" in differences else 0
-    failures_marked = "paired" in differences and (differences["paired"] < full).any()
-    many = len(pairs) > 1
-    for ax, (col, label) in zip(axes, panels, strict=True):
-        for (method, _), grp in differences.groupby(["method", "reference"], sort=False):
-            for i, snr in enumerate(snrs):
-                for j, mode in enumerate(modes):
-                    sel = grp[(grp.snr_db == snr) & (grp["mode"] == mode)].sort_values("columns")
-                    prefix = f"{method.upper()}, " if many else ""
-                    colour = _COLOURS[j % len(_COLOURS)]
-                    ax.plot(
-                        sel["columns"], sel[col],
-                        linestyle=_LINESTYLES[i % len(_LINESTYLES)], color=colour,
-                        label=f"{prefix}mode {mode}, {snr:g} dB",
-                    )
-                    if col + "_ci_low" in sel:
-                        ax.fill_between(sel["columns"], sel[col + "_ci_low"],
-                                        sel[col + "_ci_high"], color=colour, alpha=0.15,
-                                        linewidth=0)
-                    if "paired" in sel:
-                        short = sel[sel["paired"] < full]
-                        ax.plot(short["columns"], short[col], "x", color=colour, markersize=6)
-        ax.axhline(0.0, color="black", linewidth=0.8)
-        ax.set_xlabel("Hankel column count c (columns of $H_1$)")
-        what = " / ".join(f"{m.upper()} − {r.upper()}" for m, r in pairs) or "difference"
-        ax.set_ylabel(f"{what} of {label} (dimensionless)")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, ncol=2)
-    if failures_marked:
-        fig.text(0.01, 0.01, "x: points where some realisations failed (see summary.csv)",
-                 fontsize=8)
-    if title:
-        fig.suptitle(title)
-    return fig
-
-
-def _plot_many(differences: pd.DataFrame, title: str | None) -> Figure:
-    """Several methods against one reference: a row per SNR, colour per method, style per mode."""
-    snrs = list(dict.fromkeys(differences.snr_db))
-    modes = sorted(differences["mode"].unique())
-    fig = Figure(figsize=(11, 3.4 * len(snrs)), layout="constrained")
-    axes = fig.subplots(len(snrs), 2, squeeze=False, sharex=True)
-    ref = str(differences.reference.iloc[0]).upper()
-    for r, snr in enumerate(snrs):
-        for c, (col, label) in enumerate((("diff_mean_damping", "mean damping"),
-                                          ("diff_rms_damping", "RMS damping error"))):
+    methods = list(dict.fromkeys(differences.method))
+    ref = str(differences.reference.iloc[0]) if len(differences) else "reference"
+    many = len(methods) > 1
+    fig = Figure(figsize=(11, 1.2 + 3.0 * len(rows)), layout="constrained")
+    axes = fig.subplots(len(rows), 2, squeeze=False, sharex=True)
+    full = differences["paired"].max() if len(differences) else 0
+    failures = bool((differences["paired"] < full).any()) if len(differences) else False
+    few = differences[x].nunique() < 4 if len(differences) else True
+    for r, (values, grp) in enumerate(rows):
+        for c, (col, what) in enumerate((("diff_mean_damping", "mean damping ratio"),
+                                         ("diff_rms_damping", "RMS damping error"))):
             ax = axes[r][c]
-            for k, (method, grp) in enumerate(differences.groupby("method", sort=False)):
-                for j, mode in enumerate(modes):
-                    sel = grp[(grp.snr_db == snr) & (grp["mode"] == mode)].sort_values("columns")
-                    ax.plot(sel["columns"], sel[col], color=_COLOURS[k % len(_COLOURS)],
-                            linestyle=_LINESTYLES[j % len(_LINESTYLES)],
-                            label=f"{method.upper()}, mode {mode}")
+            for method in methods:
+                for i, snr in enumerate(snrs):
+                    sel = grp[(grp.method == method) & (grp.snr_db == snr)].sort_values(x)
+                    _line(ax, sel[x].to_numpy(), sel[col].to_numpy(),
+                          sel[col + "_ci_low"].to_numpy(), sel[col + "_ci_high"].to_numpy(),
+                          (sel["paired"] < full).to_numpy(), method,
+                          _LINESTYLES[i % len(_LINESTYLES)], few)
             ax.axhline(0.0, color="black", linewidth=0.8)
-            # symmetric log: methods that differ by 1e-4 and by 1 share one axis
-            ax.set_yscale("symlog", linthresh=1e-4)
-            ax.set_title(f"{snr:g} dB", fontsize=9)
-            ax.set_ylabel(f"method − {ref} of {label}\n(symmetric log, linear below 1e-4)")
+            if many:
+                # methods that differ by 1e-4 and by 1 share one axis
+                ax.set_yscale("symlog", linthresh=1e-4)
+            ax.set_title(_label(["mode", *others], values), fontsize=9)
+            pair = "method" if many else methods[0].upper() if methods else "method"
+            ax.set_ylabel(f"{pair} − {ref.upper()} of {what}"
+                          + ("\n(symmetric log, linear below 1e-4)" if many else ""), fontsize=8)
             ax.grid(alpha=0.3)
-            if r == len(snrs) - 1:
-                ax.set_xlabel("Hankel column count c (columns of $H_1$)")
-    axes[0][0].legend(fontsize=7, ncol=2)
+            if r == len(rows) - 1:
+                ax.set_xlabel((xlabel or "Hankel column count c (columns of $H_1$)")
+                              if x == "columns" else x)
+    _legend(fig, methods, snrs, "95 % paired interval", failures, ref)
     if title:
-        fig.suptitle(title)
+        fig.suptitle(title + note)
     return fig
 
 
-def plot_efficiency(summary: pd.DataFrame, title: str | None = None) -> Figure:
-    """RMS damping error over sqrt(CRB) against the column count: a panel per (mode, SNR).
+def plot_efficiency(summary: pd.DataFrame, title: str | None = None, x: str = "columns",
+                    keys: tuple[str, ...] = (), xlabel: str | None = None) -> Figure:
+    """Each method's RMS damping error over sqrt(CRB), with its 95 % interval.
 
     Parameters
     ----------
     summary : DataFrame
         ``summary.csv`` of a run (needs ``efficiency_damping``).
-    title : str, optional
+    title, x, keys, xlabel
+        As for :func:`plot_differences`.
+
+    Returns
+    -------
+    Figure
+        A row per mode (and combination of the other keys), a column per SNR; the band is
+        ``(rms +- t(0.975, n - 1) se_rms) / crb``.
     """
+    from scipy import stats as _st
+
+    others = _others(summary, x, keys)
+    rows, note = _rows(summary, others)
     snrs = list(dict.fromkeys(summary.snr_db))
-    modes = sorted(summary["mode"].unique())
     methods = list(dict.fromkeys(summary.method))
-    fig = Figure(figsize=(3.6 * len(snrs), 3.0 * len(modes)), layout="constrained")
-    axes = fig.subplots(len(modes), len(snrs), squeeze=False, sharex=True)
-    for r, mode in enumerate(modes):
+    fig = Figure(figsize=(1.5 + 3.4 * len(snrs), 1.2 + 2.8 * len(rows)), layout="constrained")
+    axes = fig.subplots(len(rows), len(snrs), squeeze=False, sharex=True)
+    few = summary[x].nunique() < 4
+    for r, (values, grp) in enumerate(rows):
         for c, snr in enumerate(snrs):
             ax = axes[r][c]
-            for k, method in enumerate(methods):
-                sel = summary[(summary.snr_db == snr) & (summary["mode"] == mode)
-                              & (summary.method == method)].sort_values("columns")
-                ax.plot(sel["columns"], sel["efficiency_damping"], color=_COLOURS[k % 6],
-                        label=method.upper())
-                short = sel[sel.failures > 0]
-                ax.plot(short["columns"], short["efficiency_damping"], "x",
-                        color=_COLOURS[k % 6])
+            for method in methods:
+                sel = grp[(grp.snr_db == snr) & (grp.method == method)].sort_values(x)
+                n = (sel.realisations - sel.failures).to_numpy(float)
+                with np.errstate(invalid="ignore"):
+                    half = np.where(n >= 2, _st.t.ppf(0.975, np.maximum(n - 1, 1)), np.nan) \
+                        * sel.se_rms_damping.to_numpy() / sel.crb_damping.to_numpy()
+                eff = sel.efficiency_damping.to_numpy()
+                _line(ax, sel[x].to_numpy(), eff, eff - half, eff + half,
+                      (sel.failures > 0).to_numpy(), method, "-", few)
             ax.axhline(1.0, color="black", linewidth=0.8)
-            ax.set_title(f"mode {mode}, {snr:g} dB", fontsize=9)
+            ax.set_title(_label(["mode", *others], values) + f", {snr:g} dB", fontsize=9)
             ax.grid(alpha=0.3)
-            if r == len(modes) - 1:
-                ax.set_xlabel("column count c")
+            if r == len(rows) - 1:
+                ax.set_xlabel((xlabel or "Hankel column count c") if x == "columns" else x)
             if c == 0:
-                ax.set_ylabel("RMS damping error / sqrt(CRB)")
-    axes[0][0].legend(fontsize=8)
+                ax.set_ylabel("RMS damping error / sqrt(CRB)", fontsize=8)
+    _legend(fig, methods, [], "95 % interval",
+            bool((summary.failures > 0).any()))
     if title:
-        fig.suptitle(title)
+        fig.suptitle(title + note)
     return fig
 
 
@@ -166,7 +230,8 @@ def plot_singular_values(values: dict, order: int) -> Figure:
     ax = fig.subplots()
     for k, (name, sv) in enumerate(values.items()):
         idx = range(1, len(sv) + 1)
-        ax.semilogy(idx, sv, "o-", markersize=3, color=_COLOURS[k % 6], label=str(name))
+        ax.semilogy(idx, sv, "o-", markersize=3, color=_PALETTE[k % len(_PALETTE)],
+                    label=str(name))
     ax.axvline(order + 0.5, color="black", linestyle="--", linewidth=0.8,
                label=f"order {order}")
     ax.set_xlabel("index")
@@ -174,3 +239,7 @@ def plot_singular_values(values: dict, order: int) -> Figure:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     return fig
+
+
+__all__ = ["MAX_ROWS", "colour", "plot_differences", "plot_efficiency", "plot_singular_values",
+           "save"]

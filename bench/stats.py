@@ -112,7 +112,7 @@ def bounds(config: Config) -> dict[str, np.ndarray]:
     sigmas = sig.noise_sigma(np.array(config.sweep.snr_db))
     out = {q: np.empty((len(sigmas), len(sig.modes))) for q in QUANTITIES}
     for i, s in enumerate(sigmas):
-        b = crb(sig, s)
+        b = crb(sig, s, noise=config.noise)
         out["damping"][i], out["frequency_hz"][i] = b.damping, b.frequency_hz
     return out
 
@@ -295,3 +295,56 @@ def trends_table(
         half = _t(np.array(paired)) * out["se"].to_numpy()
         out["ci_low"], out["ci_high"] = out["estimate"] - half, out["estimate"] + half
     return out
+
+
+def _keyed(table: pd.DataFrame, values: dict, fractions: dict[int, float] | None) -> pd.DataFrame:
+    """``table`` with the scenario point's swept values (and column fractions) as key columns
+    in front."""
+    front = {field: [v] * len(table) for field, v in values.items()}
+    if fractions is not None and "columns" in table:
+        front["column_fraction"] = table["columns"].map(fractions).to_numpy()
+    if not front:
+        return table
+    return pd.concat([pd.DataFrame(front, index=table.index), table], axis=1)
+
+
+def study_tables(config: Config, results: list[SweepResult]) -> dict[str, pd.DataFrame]:
+    """``summary``, ``differences`` and ``trends`` of every scenario point, stacked.
+
+    Each point's tables are those of its plain study; a swept study's tables carry one key
+    column per swept field (named exactly as the field, e.g. ``samples``,
+    ``modes.2.frequency``) in front, and ``column_fraction`` where the column counts were given
+    as fractions of the record length.
+    """
+    out: dict[str, list] = {"summary": [], "differences": [], "trends": []}
+    for p, result in enumerate(results):
+        point = config.point(p)
+        values = config.point_values(p)
+        fr = point.sweep.fractions
+        fractions = dict(zip(point.sweep.columns, fr, strict=True)) if fr else None
+        out["summary"].append(_keyed(summary_table(point, result), values, fractions))
+        out["differences"].append(_keyed(differences_table(point, result), values, fractions))
+        out["trends"].append(_keyed(trends_table(point, result), values, None))
+    return {k: pd.concat(v, ignore_index=True) for k, v in out.items()}
+
+
+def timing_table(units) -> pd.DataFrame:
+    """Seconds each estimator computation took over a run's work units (``timing.csv``).
+
+    One row per computation (a method, or several that share one, e.g. ``era+mstd``):
+    ``records`` estimated, ``seconds`` (summed over units, each on one worker, i.e. one core)
+    and ``records_per_second``: each record gives one estimate of each method of the
+    computation. A measurement of this machine at that time, not a result.
+    """
+    total: dict[str, list[float]] = {}
+    for res in units:
+        n = res.damping.shape[1] * res.damping.shape[2]  # snr x realisations
+        for label, sec in res.seconds.items():
+            acc = total.setdefault(label, [0.0, 0.0])
+            acc[0] += n
+            acc[1] += sec
+    rows = [{"computation": k, "methods": " ".join(k.split("+")), "records": int(r),
+             "seconds": sec, "records_per_second": r / sec if sec > 0 else np.nan}
+            for k, (r, sec) in total.items()]
+    return pd.DataFrame(rows, columns=["computation", "methods", "records", "seconds",
+                                       "records_per_second"])

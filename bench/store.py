@@ -55,16 +55,18 @@ SUMMARY = "summary.csv"
 DIFFERENCES = "differences.csv"
 TRENDS = "trends.csv"
 CLAIMS = "claims.csv"
-TABLES = (SUMMARY, DIFFERENCES, TRENDS, CLAIMS)
+TIMING = "timing.csv"
+TABLES = (SUMMARY, DIFFERENCES, TRENDS, CLAIMS, TIMING)
 CHUNKS = "chunks"
 LOCK = ".mstd-bench.lock"
 #: What a manifest written before ``outputs`` were recorded implies the tool wrote.
-_LEGACY_OUTPUTS = TABLES + ("fig1.png", "fig1.pdf", "efficiency.png", "efficiency.pdf")
+_LEGACY_OUTPUTS = (SUMMARY, DIFFERENCES, TRENDS, CLAIMS, "fig1.png", "fig1.pdf", "efficiency.png",
+                   "efficiency.pdf")
 _MANIFEST_LIMIT = 64 * 2**20
 _TABLE_LIMIT = 4 * 2**30
 #: Columns of the tables that hold text; every other column is numeric.
 TEXT_COLUMNS = frozenset({"method", "reference", "quantity", "statistic", "claim", "part",
-                          "verdict", "rule", "reason", "text"})
+                          "verdict", "rule", "reason", "text", "computation", "methods"})
 #: Columns a table must have to be read (its key and what every reader uses).
 REQUIRED_COLUMNS = {
     SUMMARY: ("snr_db", "columns", "method", "mode", "realisations", "failures"),
@@ -72,6 +74,7 @@ REQUIRED_COLUMNS = {
     TRENDS: ("snr_db", "mode", "method", "reference", "quantity", "statistic", "estimate", "se",
              "ci_low", "ci_high"),
     CLAIMS: ("claim", "part", "verdict"),
+    TIMING: ("computation", "records", "seconds"),
 }
 #: A work file of this tool in ``chunks/``: finished (``KEY.npz``) or being written
 #: (``.KEY.npz.*.tmp``, see :func:`bench.files.atomic_write`).
@@ -298,6 +301,14 @@ class Run:
         except (KeyError, TypeError):
             return self.root.name
 
+    def key_columns(self) -> list[str]:
+        """A swept study's key columns besides (snr_db, columns, method, mode): its swept
+        fields, and ``column_fraction`` where column counts were given as fractions."""
+        sweep = self.config["sweep"]
+        axes = list(sweep.get("axes") or {})
+        fractions = isinstance(sweep.get("columns"), dict) and "fractions" in sweep["columns"]
+        return axes + (["column_fraction"] if fractions else [])
+
     def has(self, name: str) -> bool:
         """Whether the run wrote table ``name``."""
         outputs = self.manifest.get("outputs")
@@ -466,6 +477,8 @@ class RunStore:
                 "name": self.config.name,
                 "seed": self.config.sweep.seed,
                 "config": self.config.to_dict(),
+                "estimators": [self.config.estimate.method(m).identity()
+                               for m in self.config.estimate.methods],
                 "versions": versions(),
                 "git": git_state(),
                 "command": command,
@@ -531,7 +544,9 @@ class RunStore:
         def write(p: Path) -> None:
             with open(p, "wb") as fh:
                 np.savez(fh, damping=res.damping, frequency_hz=res.frequency_hz,
-                         study_hash=np.array(self.hash))
+                         study_hash=np.array(self.hash),
+                         timing_labels=np.array(list(res.seconds), dtype=str),
+                         timing_seconds=np.array(list(res.seconds.values()), dtype=float))
         atomic_write(self._chunk_path(res.unit), write)
 
     def load_unit(self, unit: WorkUnit, shape: tuple[int, ...]) -> UnitResult | None:
@@ -554,13 +569,15 @@ class RunStore:
                 if str(z["study_hash"]) != self.hash:
                     return None
                 damping, freq = z["damping"], z["frequency_hz"]
+                seconds = dict(zip(z["timing_labels"].tolist(),
+                                   z["timing_seconds"].tolist(), strict=True))
             if damping.shape != shape or freq.shape != shape \
                     or damping.dtype != np.float64 or freq.dtype != np.float64:
                 raise ValueError("wrong shape")
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error):
             self.damaged.append(path.name)
             return None
-        return UnitResult(unit, damping, freq)
+        return UnitResult(unit, damping, freq, seconds)
 
     def write_table(self, name: str, table: pd.DataFrame) -> None:
         """Write one table atomically and record it."""

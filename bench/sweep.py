@@ -18,7 +18,7 @@ import threading
 import time
 import warnings
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from joblib import Parallel, delayed, parallel_config
@@ -27,25 +27,28 @@ from threadpoolctl import threadpool_limits
 from . import signals
 from .config import Config, ConfigError
 from .errors import UserError
-from .kernels import assign_to_modes, continuous_poles, estimate_poles, frequency_damping
+from .kernels import assign_to_modes, continuous_poles, frequency_damping
 from .kernels.memory import human, records_bytes, working_bytes
+from .methods import PluginFailure, estimate_all
 
 
 @dataclass(frozen=True)
 class WorkUnit:
-    """Column count ``columns`` for realisations ``start .. stop - 1``."""
+    """Column count ``columns`` of scenario point ``point`` for realisations
+    ``start .. stop - 1``."""
 
     columns: int
     start: int
     stop: int
+    point: int = 0
 
     #: A regular expression every :attr:`key` matches.
-    KEY_PATTERN = r"c\d{5,}_k\d{8,}-\d{8,}"
+    KEY_PATTERN = r"p\d{4,}_c\d{5,}_k\d{8,}-\d{8,}"
 
     @property
     def key(self) -> str:
         """A file-name-safe identifier."""
-        return f"c{self.columns:05d}_k{self.start:08d}-{self.stop:08d}"
+        return f"p{self.point:04d}_c{self.columns:05d}_k{self.start:08d}-{self.stop:08d}"
 
 
 @dataclass(frozen=True)
@@ -54,34 +57,44 @@ class UnitResult:
 
     ``damping`` and ``frequency_hz`` have shape (methods, snr, stop - start, modes), in the
     config's method and SNR order and mode order; NaN marks a mode not found (a failure).
+    ``seconds`` is the time each estimator's computation took (see
+    :func:`bench.methods.estimate_all`); it is a measurement, never part of a result.
     """
 
     unit: WorkUnit
     damping: np.ndarray
     frequency_hz: np.ndarray
+    seconds: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class SweepResult:
-    """All per-realisation estimates: arrays of shape (methods, snr, columns, realisations, modes)."""
+    """All per-realisation estimates of one scenario point: arrays of shape (methods, snr,
+    columns, realisations, modes)."""
 
     damping: np.ndarray
     frequency_hz: np.ndarray
 
 
 def plan(config: Config) -> list[WorkUnit]:
-    """Work units of a study, costliest first.
+    """Work units of a study (every scenario point), costliest first.
 
     The cost of a unit grows with the square of the smaller Hankel side ``min(N - c, c + 1)``
     and with its realisation count; dispatching the costliest first (longest processing time
     first) keeps two workers busy to the end. Order never changes a result: each unit's
     arrays go to a fixed place.
     """
-    r, chunk, n = config.sweep.realisations, config.run.chunk, config.signal.samples
-    units = [WorkUnit(c, k, min(k + chunk, r))
-             for c in config.sweep.columns for k in range(0, r, chunk)]
-    return sorted(units, key=lambda u: -(min(n - u.columns, u.columns + 1) ** 2
-                                         * (u.stop - u.start)))
+    r, chunk = config.sweep.realisations, config.run.chunk
+    units, cost = [], {}
+    for p in range(config.n_points):
+        point = config.point(p)
+        n = point.signal.samples
+        for c in point.sweep.columns:
+            for k in range(0, r, chunk):
+                u = WorkUnit(c, k, min(k + chunk, r), p)
+                units.append(u)
+                cost[u] = min(n - c, c + 1) ** 2 * (u.stop - u.start) * n
+    return sorted(units, key=lambda u: -cost[u])
 
 
 def paired_modes(poles: np.ndarray, dt: float, s_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -89,28 +102,52 @@ def paired_modes(poles: np.ndarray, dt: float, s_true: np.ndarray) -> tuple[np.n
     return frequency_damping(assign_to_modes(continuous_poles(poles, dt), s_true))
 
 
-def run_unit(config: Config, unit: WorkUnit) -> UnitResult:
-    """Compute one work unit (one BLAS thread: parallelism is across units)."""
+def records(config: Config, start: int, stop: int) -> np.ndarray:
+    """Noisy records of realisations ``start .. stop - 1`` at every SNR of a plain study.
+
+    Shape (snr, stop - start, N, *channels): realisation k's noise is ``sigma`` times the noise
+    model's colouring of its unit draw (a function of ``(seed, k)`` only), the same draw at
+    every SNR.
+    """
     sig = config.signal
+    ch = sig.channel_shape
+    noise = config.noise.colour(
+        signals.standard_noise(config.sweep.seed, range(start, stop), sig.samples, ch), axis=1)
+    sigma = sig.noise_sigma(np.array(config.sweep.snr_db))  # (snr, *ch)
+    sigma = sigma.reshape(len(sigma), 1, 1, *ch)
+    return sig.clean()[None, None] + sigma * noise[None]
+
+
+def run_unit(config: Config, unit: WorkUnit) -> UnitResult:
+    """Compute one work unit (one BLAS thread: parallelism is across units).
+
+    Raises
+    ------
+    PluginFailure
+        When an external estimator breaks its contract, naming the unit.
+    """
+    point = config.point(unit.point)
+    sig, est = point.signal, point.estimate
     with threadpool_limits(limits=1, user_api="blas"):
-        ch = sig.channel_shape
-        noise = signals.standard_noise(config.sweep.seed, range(unit.start, unit.stop),
-                                       sig.samples, ch)
-        sigma = sig.noise_sigma(np.array(config.sweep.snr_db))  # (snr, *ch)
-        sigma = sigma.reshape(len(sigma), 1, 1, *ch)
-        y = sig.clean()[None, None] + sigma * noise[None]
+        y = records(point, unit.start, unit.stop)
         n_snr, n_r = y.shape[:2]
-        y = y.reshape(n_snr * n_r, sig.samples, *ch)
-        shape = (len(config.estimate.methods), n_snr, n_r, len(sig.modes))
+        y = y.reshape(n_snr * n_r, sig.samples, *sig.channel_shape)
+        shape = (len(est.methods), n_snr, n_r, len(sig.modes))
         damping = np.empty(shape)
         freq = np.empty(shape)
-        est = config.estimate
-        poles = estimate_poles(y, unit.columns, est.order, est.methods, est.algorithm)
+        try:
+            poles, seconds = estimate_all(y, unit.columns, est.order, sig.dt, est.methods,
+                                          est.external, est.algorithm)
+        except PluginFailure as exc:
+            where = (f"work unit columns={unit.columns}, realisations {unit.start}.."
+                     f"{unit.stop - 1}" + (f", point {config.point_values(unit.point)}"
+                                           if config.axes else ""))
+            raise PluginFailure(f"{exc} (in {where})") from None
         for i, method in enumerate(est.methods):
-            f, d = paired_modes(poles[method].poles, sig.dt, sig.true_poles)
+            f, d = paired_modes(poles[method], sig.dt, sig.true_poles)
             freq[i] = f.reshape(shape[1:])
             damping[i] = d.reshape(shape[1:])
-    return UnitResult(unit, damping, freq)
+    return UnitResult(unit, damping, freq, seconds)
 
 
 BACKENDS = ("loky", "dask")
@@ -313,19 +350,23 @@ PROCESS_BYTES = 200 * 2**20
 
 def unit_bytes(config: Config) -> int:
     """Peak working memory of the costliest work unit: its records and every kernel's work."""
-    sig, est = config.signal, config.estimate
-    chunk = min(config.run.chunk, config.sweep.realisations)
-    batch = len(config.sweep.snr_db) * chunk
-    ch = sig.outputs * sig.inputs
-    work = max(working_bytes(m, est.algorithm, sig.samples, c, est.order, batch,
-                             sig.outputs, sig.inputs)
-               for m in est.methods for c in config.sweep.columns)
-    return records_bytes(batch, sig.samples, ch) + work
+    worst = 0
+    for p in range(config.n_points):
+        point = config.point(p)
+        sig, est = point.signal, point.estimate
+        chunk = min(point.run.chunk, point.sweep.realisations)
+        batch = len(point.sweep.snr_db) * chunk
+        ch = sig.outputs * sig.inputs
+        work = max(working_bytes(m, est.algorithm, sig.samples, c, est.order, batch,
+                                 sig.outputs, sig.inputs)
+                   for m in est.methods for c in point.sweep.columns)
+        worst = max(worst, records_bytes(batch, sig.samples, ch) + work)
+    return worst
 
 
 def result_bytes(config: Config) -> int:
     """Memory of the per-realisation results a run keeps (damping and frequency)."""
-    return (16 * config.sweep.realisations * len(config.sweep.columns)
+    return (16 * config.n_points * config.sweep.realisations * len(config.sweep.columns)
             * len(config.sweep.snr_db) * len(config.estimate.methods) * len(config.signal.modes))
 
 
@@ -350,20 +391,24 @@ def check_memory(config: Config, workers: int, available: int | None = None) -> 
             "or a shorter record or column count")
 
 
-def assemble(config: Config, results: Iterable[UnitResult]) -> SweepResult:
-    """Place unit results into the full arrays (methods, snr, columns, realisations, modes)."""
+def assemble(config: Config, results: Iterable[UnitResult], point: int = 0) -> SweepResult:
+    """Place one scenario point's unit results into the full arrays (methods, snr, columns,
+    realisations, modes); the results of other points are skipped."""
+    cfg = config.point(point)
     shape = (
-        len(config.estimate.methods),
-        len(config.sweep.snr_db),
-        len(config.sweep.columns),
-        config.sweep.realisations,
-        len(config.signal.modes),
+        len(cfg.estimate.methods),
+        len(cfg.sweep.snr_db),
+        len(cfg.sweep.columns),
+        cfg.sweep.realisations,
+        len(cfg.signal.modes),
     )
     damping = np.full(shape, np.nan)
     freq = np.full(shape, np.nan)
     filled = np.zeros(shape[2:4], dtype=bool)
-    col_index = {c: j for j, c in enumerate(config.sweep.columns)}
+    col_index = {c: j for j, c in enumerate(cfg.sweep.columns)}
     for res in results:
+        if res.unit.point != point:
+            continue
         j, sl = col_index[res.unit.columns], slice(res.unit.start, res.unit.stop)
         damping[:, :, j, sl] = res.damping
         freq[:, :, j, sl] = res.frequency_hz
@@ -374,7 +419,9 @@ def assemble(config: Config, results: Iterable[UnitResult]) -> SweepResult:
 
 
 def run_sweep(config: Config, jobs: int | None = None) -> SweepResult:
-    """Run a whole study in memory (no storage) and return the per-realisation arrays."""
+    """Run a whole plain study in memory (no storage) and return the per-realisation arrays."""
+    if config.axes:
+        raise ValueError("run_sweep runs a plain study; give it config.point(i)")
     collected: list[UnitResult] = []
     execute(config, plan(config), jobs or config.run.jobs, collected.append)
     return assemble(config, collected)

@@ -238,7 +238,7 @@ def test_low_snr_run_counts_failures_consistently(tmp_path, snr, order):
     # failures agree with the NaNs of the stored per-realisation arrays
     nan = {}
     for f in (out / "chunks").glob("*.npz"):
-        c = int(f.name[1:6])
+        c = int(f.name.split("_c")[1][:5])
         with np.load(f) as z:
             nan[c] = nan.get(c, 0) + np.isnan(z["damping"]).sum(axis=2)  # (methods, snr, modes)
     for c, counts in nan.items():

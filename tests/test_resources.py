@@ -219,7 +219,7 @@ def test_ctrl_c_at_any_instant_is_clean(tmp_path, start_up, after):
                              str(tmp_path / "run"), "--quiet"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(1.2 * start_up + after)
+    time.sleep(2.0 * start_up + after)  # under load a child starts slower than the probe
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

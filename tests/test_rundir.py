@@ -68,8 +68,8 @@ def test_a_non_empty_directory_without_a_manifest_is_refused_and_untouched(tmp_p
     (out / "chunks").mkdir(parents=True)
     (out / "summary.csv").write_text("my own table\n")
     (out / "fig1.png").write_bytes(b"my own figure")
-    (out / "chunks" / "c00080_k00000000-00000004.npz").write_bytes(b"my own archive")
-    (out / "chunks" / ".c00080_k00000000-00000004.npz.x.tmp").write_bytes(b"mine too")
+    (out / "chunks" / "p0000_c00080_k00000000-00000004.npz").write_bytes(b"my own archive")
+    (out / "chunks" / ".p0000_c00080_k00000000-00000004.npz.x.tmp").write_bytes(b"mine too")
     before = snapshot(out)
     cfg = write(tmp_path, SMALL)
     for extra in ([], ["--force"]):
