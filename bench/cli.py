@@ -221,6 +221,108 @@ def reproduce(
 
 
 @_command
+def suite(
+    out: Annotated[str | None, typer.Option(
+        help="Directory of the suite: a run directory per scenario, leaderboard.csv and its "
+        "figure (default: results/suite).", show_default=False)] = None,
+    methods: Annotated[str | None, typer.Option(
+        help="Comma-separated estimators to run (default: every available one; see "
+        "mstd-bench methods).", show_default=False)] = None,
+    plugin: Annotated[list[str] | None, typer.Option(
+        help="A plugin estimator NAME=module:function or NAME=file.py:function (repeatable).",
+        show_default=False)] = None,
+    realisations: Annotated[int | None, typer.Option(
+        min=1, help="Override every scenario's realisations (200).", show_default=False)] = None,
+    jobs: Annotated[int | None, typer.Option(min=1, help="Worker processes.",
+                                             show_default=False)] = None,
+    scenarios: Annotated[Path, typer.Option(help="Directory of the scenario configs.")] = Path(
+        "configs/suite"),
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary.")] = False,
+    force: Annotated[bool, typer.Option(
+        help="Replace scenario runs of another study (e.g. other estimators).")] = False,
+) -> None:
+    """The leaderboard: every available estimator on the shipped suite of scenarios.
+
+    Writes one run directory per scenario and leaderboard.csv (scenario, method, mode: bias and
+    RMS error over sqrt(CRB), failure rate, estimates per second) with a heatmap figure.
+    """
+    import json
+
+    from . import suite as _suite
+    from .files import atomic_text
+    from .pipeline import run_study
+    from .plotting import save
+    from .store import git_state, versions, write_csv
+
+    plugins = {}
+    for spec in plugin or []:
+        name, sep, target = spec.partition("=")
+        if not sep or not name.strip() or not target.strip():
+            raise UserError(f"--plugin = {spec!r}: expected NAME=module:function or "
+                            "NAME=file.py:function")
+        plugins[name.strip()] = target.strip()
+    root = _suite_out(_out_path(out, Path("results/suite")))
+    docs = _suite.scenario_docs(scenarios)
+    contenders = _suite.contenders(plugins, Path.cwd(),
+                                   [m.strip() for m in methods.split(",")] if methods else None)
+    studies = {}
+    for name, doc in docs.items():
+        if realisations is not None:
+            doc = {**doc, "sweep": {**doc["sweep"], "realisations": realisations}}
+        if jobs is not None:
+            doc = {**doc, "run": {**doc.get("run", {}), "jobs": jobs}}
+        studies[name] = _suite.study(doc, contenders, plugins, str(scenarios / f"{name}.toml"))
+    runs, skipped = {}, {}
+    command = shlex.join(["mstd-bench", *sys.argv[1:]])
+    for name, (config, left_out) in studies.items():
+        progress = _Progress(f"suite {name}", quiet)
+        try:
+            with _signals_interrupt():
+                run_study(config, root / name, force=force, command=command, reporter=progress,
+                          replace_finished=True)
+        except KeyboardInterrupt as exc:
+            raise Stop(128 + getattr(exc, "signum", signal.SIGINT),
+                       f"interrupted; finished scenarios and work are kept in {root}: re-run "
+                       "the same command to resume") from None
+        finally:
+            progress.close()
+        runs[name], skipped[name] = root / name, left_out
+    board = _suite.leaderboard(runs, contenders, skipped)
+    write_csv(root / "leaderboard.csv", board)
+    save(_suite.heatmap(board), root / "leaderboard")
+    atomic_text(root / "suite.json", json.dumps(
+        {"command": command, "scenarios": list(runs),
+         "methods": [m.identity() for m in contenders], "versions": versions(),
+         "git": git_state()}, indent=2) + "\n")
+    if not quiet:
+        ok = board[board.status == "ok"]
+        best = ok.groupby("method").rms_over_crb.median().sort_values()
+        typer.echo(f"{len(runs)} scenarios x {len(contenders)} estimators -> {root}")
+        for m, v in best.items():
+            typer.echo(f"  {m:14} median RMS / sqrt(CRB) over scenarios and modes: {v:.3g}")
+
+
+def _suite_out(root: Path) -> Path:
+    """Refuse a suite directory that holds anything but a suite's own files."""
+    from .files import creatable
+    from .suite import SCENARIOS
+
+    if not root.exists():
+        problem = creatable(root)
+        if problem:
+            raise UserError(f"--out {root}: {problem}")
+        return root
+    if not root.is_dir():
+        raise UserError(f"--out {root} exists and is not a directory")
+    own = {*SCENARIOS, "leaderboard.csv", "leaderboard.png", "leaderboard.pdf", "suite.json"}
+    others = sorted(p.name for p in root.iterdir() if p.name not in own)
+    if others:
+        raise UserError(f"--out {root} holds files that are not a suite's ({', '.join(others[:3])}"
+                        f"{', ...' if len(others) > 3 else ''}): choose a new or empty directory")
+    return root
+
+
+@_command
 def plot(
     run_dir: Annotated[Path, typer.Argument(help="A finished run directory.")],
     x: Annotated[str, typer.Option(
@@ -328,6 +430,35 @@ def compare(
         _print_comparison(result)
     if not result.passed:
         raise typer.Exit(1)
+
+
+@_command
+def methods(
+    config: Annotated[Path | None, typer.Option(
+        help="Also list the plugins of this study config.", show_default=False)] = None,
+) -> None:
+    """List every estimator available: built-in, peers' (pip install 'mstd-bench[peers]'),
+    entry points (group mstd_bench.estimators) and a config's plugins."""
+    import tomllib
+
+    from .config import load_config
+    from .methods import catalogue
+
+    plugins, base = {}, None
+    if config is not None:
+        load_config(config)  # validates the whole config, plugins included
+        doc = tomllib.loads(config.read_text(encoding="utf-8-sig"))
+        plugins = doc.get("estimate", {}).get("plugins", {})
+        base = config.resolve().parent
+    rows = catalogue(plugins, base)
+    width = max(len(name) for _, name, _ in rows)
+    typer.echo(f"{'name':{width}}  {'kind':11}  {'MIMO':4}  source")
+    for method, name, status in rows:
+        if method is None:
+            typer.echo(f"{name:{width}}  {'-':11}  {'-':4}  unavailable: {status}")
+        else:
+            typer.echo(f"{name:{width}}  {method.kind:11}  {'yes' if method.mimo else 'no':4}  "
+                       f"{method.summary}")
 
 
 @_command
