@@ -1,0 +1,354 @@
+"""The open benchmark: the user's estimators (file, module, entry point), any scenario (swept
+fields, column fractions, AR(1) noise) and the leaderboard, against oracles: the built-in ERA
+re-implemented as a plugin, each point of a swept study run on its own, the noise contract's
+prefix property and the bound with the full covariance."""
+
+import copy
+import json
+import sys
+import textwrap
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import study_doc
+from toml_writer import dumps
+from typer.testing import CliRunner
+
+from bench.cli import app
+from bench.config import ConfigError, parse_config
+from bench.crb import crb, jacobian
+from bench.noise import NoiseModel
+from bench.stats import study_tables, summary_table
+from bench.sweep import assemble, execute, plan, records, run_sweep
+
+runner = CliRunner()
+
+# ERA written out independently of bench.kernels: one full SVD per record
+PLUGIN = textwrap.dedent('''
+    import numpy as np
+
+    def estimate(y, *, columns, order, dt):
+        out = np.empty((len(y), order), complex)
+        for k, row in enumerate(y):
+            r = len(row) - columns
+            h = np.array([[row[i + j] for j in range(columns + 1)] for i in range(r)])
+            u, s, vt = np.linalg.svd(h[:, :-1])
+            w = 1.0 / np.sqrt(s[:order])
+            a = w[:, None] * (u[:, :order].T @ h[:, 1:] @ vt[:order].T) * w[None, :]
+            out[k] = np.linalg.eigvals(a)
+        return out
+''')
+
+
+def invoke(*args):
+    res = runner.invoke(app, [str(a) for a in args])
+    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
+    return res
+
+
+def write(path, doc, name="c.toml"):
+    cfg = path / name
+    cfg.write_text(dumps(doc))
+    return cfg
+
+
+@pytest.fixture
+def plugins(tmp_path, monkeypatch):
+    """The ERA re-implementation as a file, as a module on sys.path and as an entry point."""
+    (tmp_path / "est").mkdir()
+    (tmp_path / "est" / "fileera.py").write_text(PLUGIN)
+    pkg = tmp_path / "site"
+    (pkg / "labest").mkdir(parents=True)
+    (pkg / "labest" / "__init__.py").write_text("")
+    (pkg / "labest" / "pencil.py").write_text(PLUGIN)
+    (pkg / "epmod.py").write_text(PLUGIN)
+    info = pkg / "epdist-1.2.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: epdist\nVersion: 1.2\n")
+    (info / "entry_points.txt").write_text("[mstd_bench.estimators]\nepera = epmod:estimate\n")
+    monkeypatch.syspath_prepend(str(pkg))
+    yield tmp_path
+    for name in ("labest", "labest.pencil", "epmod"):
+        sys.modules.pop(name, None)
+
+
+def _plugin_doc(**sweep):
+    doc = study_doc(**{"columns": [60, 100, 140], "snr_db": [10.0, 5.0], "realisations": 5,
+                       **sweep})
+    doc["estimate"] = {"methods": ["era", "mstd", "fileera", "pencil", "epera"], "order": 4,
+                       "plugins": {"fileera": "est/fileera.py:estimate",
+                                   "pencil": "labest.pencil:estimate"}}
+    return doc
+
+
+NUMERIC = ["mean_damping", "rms_damping", "mean_frequency_hz", "rms_frequency_hz", "std_damping",
+           "se_mean_damping", "se_rms_damping", "crb_damping", "efficiency_damping", "failures"]
+
+
+def test_plugins_reimplementing_era_reproduce_its_tables(plugins):
+    cfg = write(plugins, _plugin_doc())
+    out = plugins / "run"
+    res = invoke("run", cfg, "--out", out, "--quiet", "--jobs", "1")
+    assert res.exit_code == 0, res.output
+    summary = pd.read_csv(out / "summary.csv")
+    era = summary[summary.method == "era"].reset_index(drop=True)
+    for name in ("fileera", "pencil", "epera"):
+        other = summary[summary.method == name].reset_index(drop=True)
+        np.testing.assert_allclose(other[NUMERIC], era[NUMERIC], rtol=1e-12, atol=1e-15)
+    diffs = pd.read_csv(out / "differences.csv")
+    base = diffs[diffs.method == "era"].reset_index(drop=True)
+    cols = [c for c in diffs if c.startswith("diff_")]
+    for name in ("fileera", "pencil", "epera"):
+        d = diffs[diffs.method == name].reset_index(drop=True)
+        # differences of nearly equal estimates: 1e-12 relative to the estimates (~0.02, ~0.2 Hz)
+        np.testing.assert_allclose(d[cols], base[cols], rtol=1e-12, atol=1e-13)
+    manifest = json.loads((out / "manifest.json").read_text())
+    kinds = {e["name"]: e for e in manifest["estimators"]}
+    assert kinds["fileera"]["kind"] == "plugin" and kinds["fileera"]["sha256"]
+    assert kinds["epera"]["kind"] == "entry point" and kinds["epera"]["version"] == "1.2"
+    timing = pd.read_csv(out / "timing.csv").set_index("computation")
+    assert set(timing.index) == {"era+mstd", "fileera", "pencil", "epera"}
+    assert (timing.records == 3 * 2 * 5).all()  # columns x SNRs x realisations
+    # every command works on the run
+    assert invoke("verify", out).exit_code == 0
+    res = invoke("compare", out, out, "--subset", "method=pencil,epera")
+    assert res.exit_code == 0 and "largest |z| = 0.00" in res.output
+    res = invoke("methods", "--config", cfg)
+    assert res.exit_code == 0
+    for name, kind in (("fileera", "plugin"), ("pencil", "plugin"), ("epera", "entry point")):
+        assert any(line.split()[0] == name and f" {kind} " in line
+                   for line in res.output.splitlines()), res.output
+
+
+def test_editing_a_plugin_changes_the_study(plugins):
+    cfg = write(plugins, _plugin_doc(realisations=2))
+    out = plugins / "run"
+    assert invoke("run", cfg, "--out", out, "--quiet", "--jobs", "1").exit_code == 0
+    path = plugins / "est" / "fileera.py"
+    path.write_text(path.read_text() + "\n# tuned\n")
+    res = invoke("run", cfg, "--out", out, "--quiet", "--jobs", "1")
+    assert res.exit_code == 2 and "another study" in res.output
+    assert invoke("run", cfg, "--out", out, "--quiet", "--jobs", "1", "--force").exit_code == 0
+
+
+@pytest.mark.parametrize(("body", "needle"), [
+    ("raise ValueError('bad batch')", "raised ValueError: bad batch (at fileera.py:"),
+    ("return np.zeros((len(y) + 1, order), complex)", "returned poles of shape (9, 4) for 8"),
+    ("return np.full((len(y), order), 'x')", "returned poles of dtype <U1"),
+    ("return [[1, 2], [3]]", "not an array of poles"),
+])
+def test_a_broken_plugin_stops_the_run_with_one_message(plugins, body, needle):
+    (plugins / "est" / "fileera.py").write_text(
+        "import numpy as np\n\ndef estimate(y, *, columns, order, dt):\n    " + body + "\n")
+    doc = _plugin_doc(realisations=5)
+    doc["estimate"]["methods"] = ["era", "mstd", "fileera"]
+    cfg = write(plugins, doc)
+    out = plugins / "run"
+    res = invoke("run", cfg, "--out", out, "--quiet", "--jobs", "1")
+    assert res.exit_code == 1, res.output
+    lines = res.output.strip().splitlines()
+    assert len(lines) == 1 and "estimator 'fileera'" in lines[0] and needle in lines[0], lines
+    # units of 4 realisations at 2 SNRs, costliest (c = 100) first
+    assert "(in work unit columns=100, realisations 0..3)" in lines[0]
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "failed"
+
+
+@pytest.mark.parametrize(("plugins_table", "needle"), [
+    ({"fileera": "est/missing.py:estimate"}, "is not a file"),
+    ({"fileera": "est/fileera.py:nothing"}, "has no attribute 'nothing'"),
+    ({"fileera": "no_such_module_xyz:f"}, "cannot be imported: ModuleNotFoundError"),
+    ({"fileera": "no-colon"}, "expected 'package.module:function'"),
+    ({"fileera": 3}, "must be a string"),
+    ({"era": "est/fileera.py:estimate"}, "is a built-in estimator"),
+])
+def test_a_plugin_that_cannot_be_used_is_a_config_error(plugins, plugins_table, needle):
+    doc = _plugin_doc()
+    doc["estimate"]["methods"] = ["era", "mstd", "fileera"]
+    doc["estimate"]["plugins"] = plugins_table
+    cfg = write(plugins, doc)
+    res = invoke("run", cfg, "--out", plugins / "never")
+    assert res.exit_code == 2 and needle in res.output, res.output
+    assert res.output.startswith("mstd-bench: error: ") and "Traceback" not in res.output
+    assert not (plugins / "never").exists()
+
+
+def test_an_unknown_method_names_the_known_ones(tmp_path):
+    doc = study_doc()
+    doc["estimate"]["methods"] = ["era", "mstd", "esprit"]
+    res = invoke("run", write(tmp_path, doc), "--out", tmp_path / "never")
+    assert res.exit_code == 2 and "unknown method 'esprit'" in res.output
+    assert "did you mean 'tls-esprit'" in res.output and "[estimate.plugins]" in res.output
+
+
+# ------------------------------------------------------------------ any scenario
+
+SWEPT = study_doc(columns={"fractions": [0.3, 0.5]}, snr_db=[10.0, 5.0], realisations=8,
+                  axes={"samples": [100, 160], "modes.2.frequency": [1.1, 1.4],
+                        "noise.phi": [0.0, 0.8]})
+SWEPT["noise"] = {"kind": "ar1", "phi": 0.5}
+
+
+def _point_doc(values):
+    doc = copy.deepcopy(SWEPT)
+    del doc["sweep"]["axes"]
+    doc["signal"]["samples"] = values["samples"]
+    doc["signal"]["modes"][1]["frequency"] = values["modes.2.frequency"]
+    doc["noise"]["phi"] = values["noise.phi"]
+    return doc
+
+
+def test_a_swept_study_reproduces_its_points_run_one_by_one():
+    cfg = parse_config(SWEPT)
+    assert cfg.n_points == 8
+    results = []
+    execute(cfg, plan(cfg), 1, results.append)
+    tables = study_tables(cfg, [assemble(cfg, results, p) for p in range(cfg.n_points)])
+    keys = ["samples", "modes.2.frequency", "noise.phi"]
+    assert list(tables["summary"].columns[:5]) == [*keys, "column_fraction", "snr_db"]
+    for p in range(cfg.n_points):
+        values = cfg.point_values(p)
+        alone = parse_config(_point_doc(values))
+        own = study_tables(alone, [run_sweep(alone, jobs=1)])
+        for name, table in tables.items():
+            sel = table.loc[(table[keys] == pd.Series(values)).all(axis=1)]
+            sel = sel.drop(columns=[*keys, "column_fraction"], errors="ignore")
+            expect = own[name].drop(columns=["column_fraction"], errors="ignore")
+            pd.testing.assert_frame_equal(sel.reset_index(drop=True), expect, check_exact=True)
+    # c = round(fraction * N) per point
+    assert cfg.point(0).sweep.columns == (30, 50) and cfg.point(4).sweep.columns == (48, 80)
+
+
+@pytest.mark.parametrize("noise", [NoiseModel(), NoiseModel("ar1", 0.8)])
+def test_shorter_records_see_a_prefix_of_the_same_noise(noise):
+    docs = []
+    for n in (100, 200):
+        doc = study_doc(columns=[40], snr_db=[10.0], realisations=3)
+        doc["signal"]["samples"] = n
+        if noise.kind == "ar1":
+            doc["noise"] = {"kind": "ar1", "phi": noise.phi}
+        docs.append(parse_config(doc))
+    unit = []
+    for cfg in docs:
+        y = records(cfg, 0, 3)[0]
+        unit.append((y - cfg.signal.clean()) / cfg.signal.noise_sigma(10.0))
+    np.testing.assert_allclose(unit[1][:, :100], unit[0], rtol=0, atol=1e-12)
+    w = np.random.default_rng([7, 2]).standard_normal(200)  # realisation 2 of seed 7
+    np.testing.assert_allclose(unit[1][2], noise.colour(w), rtol=0, atol=1e-12)
+
+
+def test_the_bound_in_the_tables_is_that_of_the_noise_model():
+    cfg = parse_config(SWEPT)
+    point = next(p for p in range(cfg.n_points) if cfg.point_values(p)["noise.phi"] == 0.8)
+    results = []
+    execute(cfg, [u for u in plan(cfg) if u.point == point], 1, results.append)
+    alone = cfg.point(point)
+    table = summary_table(alone, assemble(cfg, results, point))
+    sig = alone.signal
+    # oracle: the Fisher matrix with the full covariance sigma^2 phi^|i-j|
+    j = jacobian(sig)
+    sigma = float(sig.noise_sigma(10.0))
+    lags = np.abs(np.subtract.outer(np.arange(sig.samples), np.arange(sig.samples)))
+    inv = np.linalg.inv(j.T @ np.linalg.solve(sigma**2 * 0.8**lags, j))
+    expect = []
+    for i, (mode, w) in enumerate(zip(sig.modes, sig.omega, strict=True)):
+        s, wd = mode.damping * w, w * np.sqrt(1 - mode.damping**2)
+        g = np.array([wd**2 / w**3, -s * wd / w**3])
+        blk = inv[np.ix_([4 * i + 2, 4 * i + 3], [4 * i + 2, 4 * i + 3])]
+        expect.append(np.sqrt(g @ blk @ g))
+    got = table[(table.snr_db == 10.0) & (table.method == "era")].groupby("mode").crb_damping.first()
+    np.testing.assert_allclose(got.to_numpy(), expect, rtol=1e-10)
+    assert (got.to_numpy() > 1.5 * crb(sig, sigma).damping).all()  # not the white bound
+
+
+BAD_SCENARIOS = [
+    ({"noise": {"kind": "pink"}}, "noise.kind", "must be one of white, ar1"),
+    ({"noise": {"kind": "ar1", "phi": 1.0}}, "noise.phi", "|phi| < 1"),
+    ({"noise": {"kind": "ar1"}}, "noise.phi", "needs phi"),
+    ({"noise": {"phi": 0.5}}, "noise.phi", 'applies to kind = "ar1" only'),
+    ({"noise": {"kind": "ar1", "phi": 0.5, "rho": 1}}, "noise.rho", "unknown key"),
+    ({"axes": {"sample": [100]}}, "sweep.axes.sample", "did you mean 'samples'"),
+    ({"axes": {"samples": []}}, "sweep.axes.samples", "non-empty list"),
+    ({"axes": {"samples": [100, 100]}}, "sweep.axes.samples", "duplicate"),
+    ({"axes": {"samples": ["many"]}}, "sweep.axes.samples[0]", "must be a number"),
+    ({"axes": {"modes.3.frequency": [1.0]}}, "sweep.axes.modes.3.frequency", "has 2 mode(s)"),
+    ({"axes": {"modes.2.frequency": [1.1, 40.0]}}, "signal.modes[1].frequency",
+     "(at the combination modes.2.frequency=40.0 of sweep.axes)"),
+    ({"axes": {"noise.phi": [0.5]}}, "noise.phi", 'applies to kind = "ar1" only'),
+    ({"axes": {"samples": list(range(100, 200)), "dt": [0.1 + i / 1000 for i in range(101)]}},
+     "sweep.axes", "more than 10,000 combinations"),
+    ({"columns": {"fractions": [0.5, 1.2]}}, "sweep.columns.fractions[1]", "must be in (0, 1)"),
+    ({"columns": {"fractions": [0.5, 0.501]}}, "sweep.columns.fractions", "round to the same"),
+    ({"columns": {"fractions": [0.01]}}, "sweep.columns.fractions[0]", "gives c = round(0.01"),
+    ({"columns": {"fractions": [0.5], "step": 2}}, "sweep.columns.step", "unknown key"),
+]
+
+
+@pytest.mark.parametrize(("change", "field", "rule"), BAD_SCENARIOS,
+                         ids=[b[1] + ":" + b[2][:20] for b in BAD_SCENARIOS])
+def test_every_new_field_is_validated(tmp_path, change, field, rule):
+    doc = study_doc()
+    if "noise" in change:
+        doc["noise"] = change["noise"]
+    if "axes" in change:
+        doc["sweep"]["axes"] = change["axes"]
+        doc["sweep"]["columns"] = {"fractions": [0.4]}
+    if "columns" in change:
+        doc["sweep"]["columns"] = change["columns"]
+    with pytest.raises(ConfigError) as info:
+        parse_config(doc, "x.toml")
+    assert info.value.field == field and rule in str(info.value), str(info.value)
+    res = invoke("run", write(tmp_path, doc), "--out", tmp_path / "never")
+    assert res.exit_code == 2 and res.output.startswith("mstd-bench: error: ")
+    assert not (tmp_path / "never").exists()
+
+
+def test_a_swept_run_through_every_command(tmp_path):
+    doc = copy.deepcopy(SWEPT)
+    doc["sweep"]["realisations"] = 4
+    doc["sweep"]["axes"] = {"samples": [100, 160]}
+    cfg = write(tmp_path, doc)
+    out = tmp_path / "run"
+    assert invoke("run", cfg, "--out", out, "--quiet").exit_code == 0
+    res = invoke("plot", out, "--x", "samples")
+    assert res.exit_code == 0 and "differences-vs-samples.png" in res.output
+    assert (out / "efficiency-vs-samples.pdf").stat().st_size > 0
+    res = invoke("plot", out, "--x", "dt")
+    assert res.exit_code == 2 and "must be one of this run's keys: columns, samples" in res.output
+    res = invoke("verify", out)
+    assert res.exit_code == 0 and res.output.count("n/a") >= 4 and "sweeps samples" in res.output
+    res = invoke("compare", out, out, "--subset", "samples=100")
+    assert res.exit_code == 0 and "compared 16 rows" in res.output
+
+
+# ------------------------------------------------------------------ the leaderboard
+
+
+def test_the_suite_runs_every_kind_of_estimator(plugins, monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    out = plugins / "suite"
+    res = invoke("suite", "--out", out, "--realisations", "3", "--quiet", "--methods",
+                 "era,mstd,fileera,pencil,epera", "--plugin",
+                 f"fileera={plugins / 'est' / 'fileera.py'}:estimate",
+                 "--plugin", "pencil=labest.pencil:estimate", "--jobs", "1")
+    assert res.exit_code == 0, res.output
+    board = pd.read_csv(out / "leaderboard.csv")
+    from bench.suite import SCENARIOS
+
+    assert list(dict.fromkeys(board.scenario)) == list(SCENARIOS)
+    mimo = board[board.scenario == "mimo"].groupby("method").status.first()
+    assert mimo["era"] == "ok"
+    for name in ("fileera", "pencil", "epera"):
+        assert mimo[name].startswith("not applicable")
+        siso = board[(board.scenario != "mimo")]
+        mine = siso[siso.method == name].reset_index(drop=True)
+        era = siso[siso.method == "era"].reset_index(drop=True)
+        np.testing.assert_allclose(mine.rms_over_crb, era.rms_over_crb, rtol=1e-12)
+        np.testing.assert_allclose(mine.bias_over_crb, era.bias_over_crb, rtol=1e-10, atol=1e-14)
+        assert (mine.estimates_per_second > 0).all()
+    assert (out / "leaderboard.png").stat().st_size > 0
+    res = invoke("suite", "--out", plugins / "est")  # a directory of the user's
+    assert res.exit_code == 2 and "not a suite's" in res.output
