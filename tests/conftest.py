@@ -4,12 +4,20 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
+# One BLAS thread for the whole session and every process it starts: small batched products
+# are many times slower when two test processes' BLAS threads oversubscribe two cores.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import numpy as np  # noqa: E402
 import pytest
 from hypothesis import HealthCheck, settings
+from threadpoolctl import threadpool_limits
 
 from bench.config import parse_config
 from bench.signals import Mode, SignalModel
+
+_BLAS = threadpool_limits(limits=1, user_api="blas")  # numpy may have started its threads already
 
 # Property tests are derandomised by default, so CI is a fixed, reproducible set of examples;
 # `MSTD_BENCH_HYPOTHESIS=explore pytest -k never_traceback` searches afresh, with many more.
