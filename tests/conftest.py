@@ -10,12 +10,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import numpy as np  # noqa: E402
-import pytest
-from hypothesis import HealthCheck, settings
-from threadpoolctl import threadpool_limits
+import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
 
-from bench.config import parse_config
-from bench.signals import Mode, SignalModel
+from bench.config import parse_config  # noqa: E402
+from bench.signals import Mode, SignalModel  # noqa: E402
 
 _BLAS = threadpool_limits(limits=1, user_api="blas")  # numpy may have started its threads already
 
