@@ -269,8 +269,9 @@ def resolve(name: str, plugins: Mapping[str, str] | None = None,
         if not peers_module.available(name):
             raise MethodError(f"{name!r} needs the {peer.distribution} package: pip install "
                               "'mstd-bench[peers]'")
-        return Method(name, "peer", peer.summary, target=f"bench.peers:{peer.estimate.__name__}",
-                      version=metadata.version(peer.distribution),
+        version = metadata.version(peer.distribution)
+        return Method(name, "peer", f"{peer.summary}, {peer.distribution} {version}",
+                      target=f"bench.peers:{peer.estimate.__name__}", version=version,
                       sha256=_sha256(peers_module.__file__))
     eps = _entry_points()
     if name in eps:
