@@ -352,3 +352,19 @@ def test_the_suite_runs_every_kind_of_estimator(plugins, monkeypatch):
     assert (out / "leaderboard.png").stat().st_size > 0
     res = invoke("suite", "--out", plugins / "est")  # a directory of the user's
     assert res.exit_code == 2 and "not a suite's" in res.output
+
+
+def test_the_worked_example_plugin_reproduces_mstd(tmp_path):
+    from pathlib import Path
+
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1] / "examples"
+    doc = tomllib.loads((root / "pencil.toml").read_text())
+    doc["sweep"]["realisations"] = 6
+    doc["estimate"]["plugins"]["pencil"] = str(root / "pencil.py") + ":estimate"
+    cfg = parse_config(doc)
+    summary = study_tables(cfg, [run_sweep(cfg, jobs=1)])["summary"]
+    mstd = summary[summary.method == "mstd"].reset_index(drop=True)
+    pencil = summary[summary.method == "pencil"].reset_index(drop=True)
+    np.testing.assert_allclose(pencil[NUMERIC], mstd[NUMERIC], rtol=1e-12, atol=1e-15)
