@@ -355,9 +355,8 @@ def test_the_suite_runs_every_kind_of_estimator(plugins, monkeypatch):
 
 
 def test_the_worked_example_plugin_reproduces_mstd(tmp_path):
-    from pathlib import Path
-
     import tomllib
+    from pathlib import Path
 
     root = Path(__file__).resolve().parents[1] / "examples"
     doc = tomllib.loads((root / "pencil.toml").read_text())
