@@ -22,11 +22,41 @@ import typer
 from .errors import Stop, UserError
 
 app = typer.Typer(
-    add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     help="Monte Carlo benchmark of time-domain modal estimators: ERA versus MSTD.",
 )
+
+
+def _version(value: bool) -> None:
+    if value:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            typer.echo(f"mstd-bench {version('mstd-bench')}")
+        except PackageNotFoundError:
+            typer.echo("mstd-bench (not installed)")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
+    """Monte Carlo benchmark of time-domain modal estimators: ERA versus MSTD."""
+
+
+def _config_path(config: Path) -> Path:
+    """``config`` as given, or the shipped config of that name (``fig1``, ``suite/note``)."""
+    if config.exists() or config.suffix == ".toml" and config.parent != Path("."):
+        return config
+    from .shipped import names, shipped
+
+    name = str(config).removesuffix(".toml")
+    if name in names():
+        return shipped(name)
+    return config
 
 
 def _fail(message: str, code: int = 2, prefix: str = "error: ") -> typer.Exit:
@@ -138,8 +168,8 @@ def _run(config_path: Path, out: str | None, *, jobs: int | None = None,
     from .config import load_config
     from .pipeline import run_study  # heavy imports only when a run is asked for
 
-    config = load_config(config_path, {"sweep.realisations": realisations, "sweep.seed": seed,
-                                       "run.jobs": jobs})
+    config = load_config(_config_path(config_path), {"sweep.realisations": realisations,
+                                                     "sweep.seed": seed, "run.jobs": jobs})
     out_dir = _out_path(out, default_out or Path("results") / config.name)
     progress = _Progress(config.name, quiet)
     try:
@@ -173,9 +203,16 @@ class Backend(StrEnum):
     dask = "dask"
 
 
+class TextOrJson(StrEnum):
+    text = "text"
+    json = "json"
+
+
 @_command
 def run(
-    config: Annotated[Path, typer.Argument(help="Study config (TOML), e.g. configs/fig1.toml.")],
+    config: Annotated[Path, typer.Argument(
+        help="Study config (TOML), e.g. configs/fig1.toml, or the name of a shipped one "
+        "(mstd-bench configs lists them).")],
     out: Annotated[str | None, typer.Option(
         help="Run directory (default: results/NAME, NAME the config's name).",
         show_default=False)] = None,
@@ -204,20 +241,96 @@ def run(
 
 @_command
 def reproduce(
+    out: Annotated[str, typer.Option(help="Run directory.")] = "results/fig1",
     jobs: Annotated[int | None, typer.Option(min=1, help="Worker processes.",
                                              show_default=False)] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
-    force: Annotated[bool, typer.Option(help="Replace what results/fig1 holds.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary.")] = False,
+    force: Annotated[bool, typer.Option(help="Replace what the run directory holds.")] = False,
 ) -> None:
-    """The main job: the Note's Fig. 1 study (configs/fig1.toml) into results/fig1/.
+    """The main job: the Note's Fig. 1 study (the shipped fig1 config) into results/fig1/.
 
-    Regenerates the committed results in place (an interrupted reproduce resumes).
+    Works from any directory; from the repository root it regenerates the committed results in
+    place (an interrupted reproduce resumes).
     """
-    path = Path("configs/fig1.toml")
-    if not path.exists():
-        raise UserError(f"{path} not found: run from the repository root")
-    _run(path, None, jobs=jobs, quiet=quiet, force=force, replace_finished=True,
-         default_out=Path("results/fig1"))
+    from .shipped import shipped
+
+    _run(shipped("fig1"), out, jobs=jobs, quiet=quiet, force=force, replace_finished=True)
+
+
+@_command
+def configs() -> None:
+    """List the shipped study configs (usable by name: mstd-bench run fig1)."""
+    from .shipped import config_dir, names, summary
+
+    root = config_dir()
+    width = max(len(n) for n in names())
+    for name in names():
+        typer.echo(f"{name:{width}}  {summary(root / (name + '.toml'))}")
+
+
+_TEMPLATE = """\
+# A study config for mstd-bench (every key is documented in the README, "Config").
+name = "{name}"
+
+[signal]
+samples = 200                  # N, the record length
+dt = 0.2                       # sampling interval (s)
+frequency_unit = "rad/s"       # or "Hz": the unit of each mode's frequency
+modes = [                      # y_k = sum A exp(-zeta w t) sin(sqrt(1 - zeta^2) w t), t = k dt
+  {{ amplitude = 1.0, frequency = 1.0, damping = 0.02 }},
+  {{ amplitude = 1.2, frequency = 1.2, damping = 0.02 }},
+]
+
+# [noise]                      # default: white
+# kind = "ar1"                 # e_j = phi e_(j-1) + sqrt(1 - phi^2) w_j
+# phi = 0.8
+
+[sweep]
+columns = {{ start = 60, stop = 140, step = 10 }}   # columns c of H1; or a list, or
+                                                 # {{ fractions = [0.3, 0.5] }} of N
+snr_db = [10.0, 5.0]           # the first is the headline SNR
+realisations = 100
+seed = 1
+
+# [sweep.axes]                 # any of these swept too (Cartesian product)
+# samples = [100, 200, 400]
+# "modes.2.frequency" = [1.1, 1.2, 1.4]
+# "noise.phi" = [0.0, 0.8]
+
+[estimate]
+methods = ["era", "mstd"]      # mstd-bench methods lists every available estimator
+reference = "mstd"             # differences are method - reference
+order = 4                      # twice the number of modes sought
+# [estimate.plugins]           # your own estimator (see examples/pencil.py)
+# pencil = "pencil.py:estimate"
+
+[run]
+jobs = 2                       # worker processes; never changes a result
+chunk = 250                    # realisations per work unit; never changes a result
+"""
+
+
+@_command
+def init(
+    path: Annotated[Path, typer.Argument(help="The config file to write, e.g. mystudy.toml.")],
+) -> None:
+    """Write a commented template of a study config (never over an existing file)."""
+    import re
+
+    from .config import load_config
+    from .files import atomic_text
+
+    if path.suffix != ".toml":
+        raise UserError(f"{path}: a config file's name ends in .toml")
+    if path.exists() or path.is_symlink():
+        raise UserError(f"{path} exists: choose another name (init never overwrites a file)")
+    name = re.sub(r"[^A-Za-z0-9._-]", "-", path.stem).lstrip(".-_") or "study"
+    if not path.parent.is_dir():
+        raise UserError(f"{path}: {path.parent} is not a directory")
+    text = _TEMPLATE.format(name=name)
+    atomic_text(path, text)
+    load_config(path)  # the template is a valid study
+    typer.echo(f"written: {path} (run it with: mstd-bench run {path})")
 
 
 @_command
@@ -235,8 +348,9 @@ def suite(
         min=1, help="Override every scenario's realisations (200).", show_default=False)] = None,
     jobs: Annotated[int | None, typer.Option(min=1, help="Worker processes.",
                                              show_default=False)] = None,
-    scenarios: Annotated[Path, typer.Option(help="Directory of the scenario configs.")] = Path(
-        "configs/suite"),
+    scenarios: Annotated[Path | None, typer.Option(
+        help="Directory of the scenario configs (default: the shipped suite).",
+        show_default=False)] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress or summary.")] = False,
     force: Annotated[bool, typer.Option(
         help="Replace scenario runs of another study (e.g. other estimators).")] = False,
@@ -262,6 +376,10 @@ def suite(
                             "NAME=file.py:function")
         plugins[name.strip()] = target.strip()
     root = _suite_out(_out_path(out, Path("results/suite")))
+    if scenarios is None:
+        from .shipped import config_dir
+
+        scenarios = config_dir() / "suite"
     docs = _suite.scenario_docs(scenarios)
     contenders = _suite.contenders(plugins, Path.cwd(),
                                    [m.strip() for m in methods.split(",")] if methods else None)
@@ -341,6 +459,7 @@ def verify(
     run_dir: Annotated[Path, typer.Argument(help="A finished run directory.")],
     ratio: Annotated[float, typer.Option(min=0.0, help="C4: largest |difference| / RMS error "
                                          "that counts as small.")] = 0.5,
+    fmt: Annotated[TextOrJson, typer.Option("--format", help="text or json.")] = "text",
 ) -> None:
     """Judge the Note's claims C1-C4 on a run's tables; print them and write claims.csv.
 
@@ -350,6 +469,16 @@ def verify(
 
     judged, summary = _verify(run_dir, ratio=ratio,
                               command=shlex.join(["mstd-bench", *sys.argv[1:]]))
+    if fmt == "json":
+        import json
+
+        def clean(frame):
+            return [{k: (None if isinstance(v, float) and v != v else v) for k, v in row.items()}
+                    for row in frame.to_dict("records")]
+
+        typer.echo(json.dumps({"run": str(run_dir), "verdicts": clean(summary),
+                               "parts": clean(judged)}, indent=1))
+        return
     typer.echo(f"{'claim':6} {'verdict':10} statement")
     for r in summary.itertuples():
         typer.echo(f"{r.claim:6} {r.verdict:10} {r.text}")
@@ -402,7 +531,7 @@ def compare(
     subset: Annotated[list[str] | None, typer.Option(
         help="Compare only rows with KEY=V1,V2 or KEY=LO:HI (inclusive); keys snr_db, "
              "columns, method, mode; repeatable, each restricts further.")] = None,
-    fmt: Annotated[str, typer.Option("--format", help="text or json.")] = "text",
+    fmt: Annotated[TextOrJson, typer.Option("--format", help="text or json.")] = "text",
 ) -> None:
     """Gate a run against a baseline: z-scores of the mean and RMS damping and frequency of every
     (snr_db, columns, method, mode) row, and an exact test of its failure count.
@@ -415,8 +544,6 @@ def compare(
     from .compare import compare as _compare
     from .store import SUMMARY, read_run
 
-    if fmt not in ("text", "json"):
-        raise UserError(f"--format = {fmt!r}: must be 'text' or 'json'")
     run, base = read_run(run_dir), read_run(baseline)
     check_comparable(run.manifest, base.manifest)
     result = _compare(run.table(SUMMARY), base.table(SUMMARY), alpha=alpha, z_max=z,
@@ -553,8 +680,8 @@ def identify(
 
 @_command
 def perf(
-    config: Annotated[Path, typer.Option(help="Study whose grid is timed.")] = Path(
-        "configs/fig1.toml"),
+    config: Annotated[Path, typer.Option(
+        help="Study whose grid is timed (a file or a shipped config's name).")] = Path("fig1"),
     quick: Annotated[bool, typer.Option(help="A small grid: checks the code path in seconds.")] = False,
     scaling: Annotated[bool, typer.Option(help="Also time against N and realisations.")] = True,
     out: Annotated[str | None, typer.Option(
@@ -581,7 +708,7 @@ def perf(
     from .files import atomic_text
     from .store import git_state, versions, write_csv
 
-    cfg = load_config(config)
+    cfg = load_config(_config_path(config))
     if out is None:
         out_dir = Path(tempfile.mkdtemp(prefix="mstd-bench-perf-"))
     else:

@@ -85,16 +85,36 @@ class Mismatch(CompareError):
     """The two runs are not of the same study grid or signal; ``str()`` says what differs."""
 
 
+def _first_difference(a, b, path: str) -> tuple[str, object, object] | None:
+    """The first place where two JSON-like values differ: (dotted path, a's, b's)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in [*a, *(k for k in b if k not in a)]:
+            found = _first_difference(a.get(key), b.get(key), f"{path}.{key}")
+            if found:
+                return found
+        return None
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            found = _first_difference(x, y, f"{path}[{i}]")
+            if found:
+                return found
+        return None
+    return None if a == b else (path, a, b)
+
+
 def check_comparable(run_manifest: dict, base_manifest: dict) -> None:
-    """Raise :class:`Mismatch` unless the signals and model orders agree."""
-    for section, key in (("signal", None), ("estimate", "order")):
-        a = run_manifest.get("config", {}).get(section, {})
-        b = base_manifest.get("config", {}).get(section, {})
+    """Raise :class:`Mismatch` unless the signals, noise models, swept fields and model orders
+    agree, naming the first field that differs."""
+    run_cfg, base_cfg = run_manifest.get("config", {}), base_manifest.get("config", {})
+    for section, key in (("signal", None), ("noise", None), ("sweep", "axes"),
+                         ("estimate", "order")):
+        a, b = run_cfg.get(section) or {}, base_cfg.get(section) or {}
         if key is not None:
             a, b = a.get(key), b.get(key)
-        if a != b:
-            what = f"{section}.{key}" if key else section
-            raise Mismatch(f"config {what} differs: run {a!r}, baseline {b!r}")
+        found = _first_difference(a, b, f"{section}.{key}" if key else section)
+        if found:
+            where, x, y = found
+            raise Mismatch(f"config {where} differs: run {x!r}, baseline {y!r}")
 
 
 def bonferroni_limits(alpha: float, tests: int, df=np.inf):

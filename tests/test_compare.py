@@ -225,7 +225,7 @@ def test_json_verdict(tmp_path):
     assert o["z"] == pytest.approx(10 / math.sqrt(2), rel=1e-12) and o["z"] > o["limit"]
     assert flagged[(5.0, "mean_damping")]["z"] == "inf"
     res = _gate(BASE, BASE, "--format", "yaml")
-    assert res.exit_code == 2 and "--format = 'yaml'" in res.output
+    assert res.exit_code == 2 and "'yaml' is not one of" in res.output
 
 
 # --- calibration under the null ---------------------------------------------------------------
@@ -380,7 +380,7 @@ def test_refuses_mismatched_grids_and_signals(tmp_path):
     r = _run_dir(tmp_path / "dt")
     (r / "manifest.json").write_text(json.dumps(manifest))
     res = _gate(r, BASE)
-    assert res.exit_code == 2 and "config signal differs" in res.output
+    assert res.exit_code == 2 and "config signal.dt differs: run 0.1, baseline 0.2" in res.output
     manifest = json.loads((BASE / "manifest.json").read_text())
     manifest["config"]["estimate"]["order"] = 6
     (r / "manifest.json").write_text(json.dumps(manifest))
