@@ -5,7 +5,7 @@ import pytest
 from conftest import note_signal
 from plain_reference import POLES, estimate_one
 
-from bench.kernels import ESTIMATORS, cadzow
+from bench.kernels import ESTIMATORS, LOOP_ESTIMATORS, cadzow
 from bench.kernels.family import antidiagonal_mean, companion
 from bench.sweep import paired_modes
 
@@ -23,12 +23,13 @@ def test_noise_free_exact_recovery(unit, method, columns):
     np.testing.assert_allclose(d[0], sig.damping, rtol=1e-9)
 
 
+@pytest.mark.parametrize("table", [ESTIMATORS, LOOP_ESTIMATORS])
 @pytest.mark.parametrize("method", FAMILY)
-def test_agrees_with_plain_reference_on_noisy_data(method, rng):
+def test_agrees_with_plain_reference_on_noisy_data(method, table, rng):
     sig = note_signal()
     y = sig.clean() + sig.noise_sigma(10.0) * rng.standard_normal((4, sig.samples))
     for c in (70, 120):
-        f, d = paired_modes(ESTIMATORS[method](y, c, 4).poles, sig.dt, sig.true_poles)
+        f, d = paired_modes(table[method](y, c, 4).poles, sig.dt, sig.true_poles)
         for k in range(len(y)):
             fr, dr = estimate_one(y[k], c, 4, method, sig.dt, sig.true_poles)
             tol = 1e-7 if method == "mstd-iter" else 1e-9  # iterates stop at 1e-10 change
@@ -73,4 +74,16 @@ def test_cadzow_is_a_fixed_point_on_rank_n_data_and_reduces_noise(rng):
 
 
 def test_plain_poles_table_covers_every_method():
-    assert set(POLES) == set(ESTIMATORS)
+    assert set(POLES) == set(ESTIMATORS) == set(LOOP_ESTIMATORS)
+
+
+def test_lowrank_antidiagonal_mean_is_that_of_the_product(rng):
+    from bench.kernels.family import lowrank_antidiagonal_mean
+
+    for r, m in [(40, 21), (21, 40), (30, 30), (1, 12), (12, 1)]:
+        a, b = rng.standard_normal((3, r, 4)), rng.standard_normal((3, m, 4))
+        expect = antidiagonal_mean(a @ np.swapaxes(b, 1, 2), r + m - 1)
+        got = lowrank_antidiagonal_mean(a, b, r + m - 1)
+        np.testing.assert_allclose(got, expect, rtol=0, atol=1e-14 * np.abs(expect).max())
+        single = lowrank_antidiagonal_mean(a[1:2], b[1:2], r + m - 1)
+        np.testing.assert_array_equal(single[0], got[1])  # each record on its own

@@ -6,7 +6,15 @@ from conftest import note_signal
 
 from bench.config import load_config
 from bench.crb import crb, mimo_crb
-from bench.kernels import block_hankel, era, era_mimo, mstd, mstd_mimo
+from bench.kernels import (
+    MIMO_ESTIMATORS,
+    MIMO_LOOP_ESTIMATORS,
+    block_hankel,
+    era,
+    era_mimo,
+    mstd,
+    mstd_mimo,
+)
 from bench.sweep import paired_modes, run_sweep
 
 
@@ -62,18 +70,33 @@ def plain_mimo_poles(y, columns, order, method):
     return np.linalg.eigvals(np.linalg.lstsq(s2[:-q], s2[q:], rcond=None)[0])
 
 
+@pytest.mark.parametrize("table", [MIMO_ESTIMATORS, MIMO_LOOP_ESTIMATORS])
 @pytest.mark.parametrize("method", ["era", "mstd"])
-def test_against_a_plain_block_hankel_reference(method, rng):
+def test_against_a_plain_block_hankel_reference(method, table, rng):
     sig = mimo_signal()
     noise = rng.standard_normal((3, 200, 2, 2))
     y = sig.clean() + sig.noise_sigma(10.0) * noise
-    kernel = era_mimo if method == "era" else mstd_mimo
+    kernel = table[method]
     for c in (50, 120):
         got = kernel(y, c, 4).poles
         for k in range(3):
             np.testing.assert_allclose(np.sort_complex(got[k]),
                                        np.sort_complex(plain_mimo_poles(y[k], c, 4, method)),
                                        rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("columns", [60, 100, 140])
+def test_a_rank_deficient_record_gives_nan_poles_not_an_exception(columns):
+    """One non-zero sample at the end, a rank-one block: MSTD's ``I - g g^T`` is exactly
+    singular (this raised LinAlgError and stopped the sweep); as in SISO, NaN poles."""
+    y = np.zeros((2, 200, 2, 2))
+    y[0, -1, 0, 0] = 1.0
+    y[1, -1] = [[1.0, 0.0], [0.0, 0.0]]
+    for kernel in (era_mimo, mstd_mimo):
+        assert np.isnan(kernel(y, columns, 4).poles).all()
+    siso = np.zeros((1, 200))
+    siso[0, -1] = 1.0
+    assert np.isnan(mstd(siso, columns, 4).poles).all()
 
 
 def test_mimo_bound_reduces_to_siso_and_scales():

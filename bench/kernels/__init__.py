@@ -8,23 +8,45 @@ import numpy as np
 
 from .era import era
 from .family import cadzow, kung, ls, mstd_iter, tls_esprit
-from .fast import era_mstd, hankel_gram, top_eigh
+from .fast import (
+    SHARED,
+    block_hankel_gram,
+    cadzow_fast,
+    era_mstd,
+    era_mstd_mimo,
+    hankel_gram,
+    ls_fast,
+    mstd_iter_fast,
+    top_eigh,
+)
 from .hankel import hankel, split_shifted
 from .mimo import MIMO_ESTIMATORS, block_hankel, era_mimo, mstd_mimo
 from .modal import assign_to_modes, continuous_poles, frequency_damping, sorted_by_frequency
 from .mstd import mstd, shift_matrix
-from .plain import era_loop, mstd_loop
+from .plain import (
+    era_loop,
+    era_mimo_loop,
+    kung_loop,
+    ls_loop,
+    mstd_iter_loop,
+    mstd_loop,
+    mstd_mimo_loop,
+    tls_esprit_loop,
+)
 from .subspace import PoleEstimate, leading_svd
 
 #: Bumped whenever a kernel change can alter results (even in the last digit): stored work of
 #: another kernel version is never mixed into a run (it is part of the study hash).
-KERNEL_VERSION = 4
+KERNEL_VERSION = 5
 
-#: Estimators by config name; each is ``f(y, columns, order) -> PoleEstimate``.
+#: Estimators by config name; each is ``f(y, columns, order) -> PoleEstimate`` (batched LAPACK).
 ESTIMATORS = {"era": era, "mstd": mstd, "ls": ls, "kung": kung, "tls-esprit": tls_esprit,
               "mstd-iter": mstd_iter}
-#: The same estimators as one plain full SVD per realisation (the baseline).
-LOOP_ESTIMATORS = {"era": era_loop, "mstd": mstd_loop}
+#: The same estimators as one plain SVD per realisation (the baseline).
+LOOP_ESTIMATORS = {"era": era_loop, "mstd": mstd_loop, "ls": ls_loop, "kung": kung_loop,
+                   "tls-esprit": tls_esprit_loop, "mstd-iter": mstd_iter_loop}
+#: Block-Hankel ERA and MSTD, one plain SVD per record.
+MIMO_LOOP_ESTIMATORS = {"era": era_mimo_loop, "mstd": mstd_mimo_loop}
 
 
 def estimate_poles(y, columns: int, order: int, methods, algorithm: str = "fast") -> dict:
@@ -32,36 +54,59 @@ def estimate_poles(y, columns: int, order: int, methods, algorithm: str = "fast"
 
     Parameters
     ----------
-    y : ndarray, shape (R, N), or (R, N, outputs, inputs) for MIMO (ERA and MSTD only, by
-        batched LAPACK SVD of the block Hankel matrix whatever ``algorithm``)
+    y : ndarray, shape (R, N), or (R, N, outputs, inputs) for MIMO (ERA and MSTD only)
     columns, order : int
     methods : sequence of str
     algorithm : {"fast", "svd", "loop"}
-        For ERA and MSTD: ``fast``: :func:`era_mstd` (one structured Gram shared by both,
-        exact to its convergence test with a plain-SVD fallback); ``svd``: batched LAPACK SVD;
-        ``loop``: one full SVD per realisation. The other estimators always use their batched
-        LAPACK path.
+        ``fast``: the Gram paths of :mod:`bench.kernels.fast`, exact to their convergence test
+        with a plain-SVD fallback: ERA, MSTD, Kung and TLS-ESPRIT from one structured Gram
+        matrix (:func:`era_mstd`; :func:`era_mstd_mimo` for MIMO), LS with the singular values
+        of its small triangular factor (:func:`ls_fast`), Cadzow's iterations warm-started
+        from one another (:func:`mstd_iter_fast`); ``svd``: batched LAPACK SVDs
+        (:data:`ESTIMATORS`, :data:`MIMO_ESTIMATORS`); ``loop``: one plain SVD per
+        realisation (:data:`LOOP_ESTIMATORS`, :data:`MIMO_LOOP_ESTIMATORS`).
 
     Returns
     -------
     dict
-        Method -> :class:`PoleEstimate`.
+        Method -> :class:`PoleEstimate`. On the fast path ``singular_values`` holds the
+        ``order`` leading ones; on the others all of them.
     """
-    if np.ndim(y) == 4:  # (R, N, outputs, inputs): block-Hankel ERA / MSTD, one path
-        return {m: MIMO_ESTIMATORS[m](y, columns, order) for m in methods}
+    if np.ndim(y) == 4:  # (R, N, outputs, inputs): block-Hankel ERA / MSTD
+        if algorithm == "fast":
+            return era_mstd_mimo(y, columns, order, tuple(methods))
+        table = MIMO_LOOP_ESTIMATORS if algorithm == "loop" else MIMO_ESTIMATORS
+        return {m: table[m](y, columns, order) for m in methods}
+    if algorithm != "fast":
+        table = LOOP_ESTIMATORS if algorithm == "loop" else ESTIMATORS
+        return {m: table[m](y, columns, order) for m in methods}
     out = {}
-    shared = tuple(m for m in methods if m in ("era", "mstd"))
-    if algorithm == "fast" and shared:
+    shared = tuple(m for m in methods if m in SHARED)
+    if shared:
         out.update(era_mstd(y, columns, order, shared))
-    table = LOOP_ESTIMATORS if algorithm == "loop" else ESTIMATORS
     for m in methods:
-        if m not in out:
-            # the family beyond ERA and MSTD has one (batched LAPACK) path
-            out[m] = table.get(m, ESTIMATORS[m])(y, columns, order)
+        if m == "ls":
+            out[m] = ls_fast(y, columns, order)
+        elif m == "mstd-iter":
+            out[m] = mstd_iter_fast(y, columns, order)
     return {m: out[m] for m in methods}
+
 
 __all__ = [
     "ESTIMATORS",
+    "MIMO_LOOP_ESTIMATORS",
+    "SHARED",
+    "block_hankel_gram",
+    "cadzow_fast",
+    "era_mimo_loop",
+    "era_mstd_mimo",
+    "kung_loop",
+    "ls_fast",
+    "ls_loop",
+    "mstd_iter_fast",
+    "mstd_iter_loop",
+    "mstd_mimo_loop",
+    "tls_esprit_loop",
     "MIMO_ESTIMATORS",
     "block_hankel",
     "era_mimo",

@@ -51,6 +51,25 @@ def companion(coeffs: np.ndarray) -> np.ndarray:
     return m
 
 
+def ls_fit(y2: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Prony's least-squares fit of every row of ``y2`` (shape (B, N)), by Householder QR.
+
+    Returns
+    -------
+    poles : ndarray, complex, shape (B, order)
+        Roots of ``z^n + a_{n-1} z^{n-1} + ... + a_0``, NaN where the regressor is singular.
+    a_mat : ndarray, shape (B, N - n, n)
+        The regressor ``[y_{k+i}]`` (a view).
+    r : ndarray, shape (B, n, n)
+        Its triangular factor, which has the regressor's singular values.
+    """
+    h = hankel(y2, order)  # (B, N - n, n + 1)
+    a_mat, rhs = h[..., :order], h[..., order]
+    q, r = np.linalg.qr(a_mat)
+    coef = per_matrix_or_nan(np.linalg.solve, r, np.einsum("bij,bi->bj", q, rhs)[..., None])[..., 0]
+    return eigvals_or_nan(companion(-coef)), a_mat, r
+
+
 @scale_free()
 def ls(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """Least-squares characteristic polynomial (Prony): ``y_{k+n} = -sum_i a_i y_{k+i}``.
@@ -60,11 +79,7 @@ def ls(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """
     y2, lead = _flat(y)
     check_columns(y2.shape[-1], columns, order)
-    h = hankel(y2, order)  # (B, N - n, n + 1)
-    a_mat, rhs = h[..., :order], h[..., order]
-    q, r = np.linalg.qr(a_mat)
-    coef = per_matrix_or_nan(np.linalg.solve, r, np.einsum("bij,bi->bj", q, rhs)[..., None])[..., 0]
-    poles = eigvals_or_nan(companion(-coef))
+    poles, a_mat, _ = ls_fit(y2, order)
     sv = np.linalg.svd(a_mat, compute_uv=False)
     return PoleEstimate(poles.reshape(*lead, order), sv.reshape(*lead, sv.shape[-1]))
 
@@ -108,10 +123,28 @@ def antidiagonal_mean(h: np.ndarray, samples: int) -> np.ndarray:
     out = np.zeros((b, samples))
     for j in range(m):
         out[:, j:j + r] += h[:, :, j]
-    counts = np.zeros(samples)
-    for j in range(m):
-        counts[j:j + r] += 1.0
-    return out / counts
+    return out / _counts(r, samples)
+
+
+def _counts(rows: int, samples: int) -> np.ndarray:
+    """How many entries of a ``rows x (samples - rows + 1)`` matrix lie on each anti-diagonal."""
+    k = np.arange(samples)
+    return np.minimum.reduce([k + 1, np.full(samples, rows), np.full(samples, samples - rows + 1),
+                              samples - k]).astype(float)
+
+
+def lowrank_antidiagonal_mean(left: np.ndarray, right: np.ndarray, samples: int) -> np.ndarray:
+    """:func:`antidiagonal_mean` of ``left @ right^T`` (``left`` (B, r, n), ``right`` (B, m, n)).
+
+    The anti-diagonal sums of ``sum_l a_l b_l^T`` are the convolutions ``sum_l a_l * b_l``,
+    taken by real FFTs of length ``r + m - 1`` (no ``r x m`` product is formed; rounding
+    about ``1e-16`` of the largest entry). Each record is transformed on its own, so its result
+    never depends on the others in the batch.
+    """
+    r = left.shape[1]
+    spectrum = np.einsum("bkl,bkl->bk", np.fft.rfft(left, samples, axis=1),
+                         np.fft.rfft(right, samples, axis=1))
+    return np.fft.irfft(spectrum, samples, axis=1) / _counts(r, samples)
 
 
 def cadzow(y: np.ndarray, columns: int, order: int) -> tuple[np.ndarray, np.ndarray]:
@@ -130,8 +163,7 @@ def cadzow(y: np.ndarray, columns: int, order: int) -> tuple[np.ndarray, np.ndar
     cur = y2.copy()
     for it in range(1, CADZOW_MAX + 1):
         u, s, v, _ = leading_svd(hankel(cur[active], columns), order)
-        low = (u * s[:, None, :]) @ np.swapaxes(v, -1, -2)
-        new = antidiagonal_mean(low, n_samp)
+        new = lowrank_antidiagonal_mean(u * s[:, None, :], v, n_samp)
         change = np.linalg.norm(new - cur[active], axis=1) / np.linalg.norm(cur[active], axis=1)
         cur[active] = new
         done = change < CADZOW_TOL

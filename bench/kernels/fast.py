@@ -40,14 +40,19 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from .hankel import check_columns
-from .mstd import shift_from_products, shift_matrix
-from .subspace import PoleEstimate, eigvals_or_nan, scale_free
+from .era import era
+from .family import CADZOW_MAX, CADZOW_TOL, kung, lowrank_antidiagonal_mean, ls_fit, tls_esprit
+from .hankel import check_columns, hankel
+from .mimo import block_shift_from_products, block_shift_matrix, era_mimo, mstd_mimo
+from .mstd import mstd, shift_from_products, shift_matrix
+from .subspace import PoleEstimate, eigvals_or_nan, per_matrix_or_nan, scale_free
 
 TOL = 1e-13
 MAX_STEPS = 60
 DEGREE = 4  # per filter step: keeps the filtered block well conditioned (spread ~1e3)
 EXTRA = 2
+FLOOR = 2.0**-20  # least filter bound relative to the n-th Ritz value (see filter_bound)
+RANK_TOL = 2.0**-40  # n-th over first Ritz value below which a Gram is taken as rank-deficient
 KRYLOV = 3  # Krylov vectors added to a warm start for the one-column-larger problem
 BLOCK = 32  # signals per block: numpy's per-call cost on small stacks against the cache; with
 #            the arrays reused across blocks, measured best of 8, 16, 24, 32, 48, 64, 128
@@ -154,9 +159,24 @@ def _chebyshev(g, x, degree, upper):
     return y
 
 
+def filter_bound(w: np.ndarray, n: int) -> np.ndarray:
+    """The Chebyshev filter's upper bound from descending Ritz values ``w`` (B, p), per matrix.
+
+    The ``(n + 1)``-th Ritz value, but at least ``FLOOR`` times the ``n``-th: a numerically
+    rank-``n`` matrix (a record that is almost exactly a sum of ``n / 2`` damped sinusoids, as
+    Cadzow's iterates become) has its unwanted spectrum at rounding level, possibly below zero,
+    and the floor still separates it from the wanted one by a factor of about ``2^87`` per
+    filter step. Zero where the ``n``-th Ritz value is not above ``RANK_TOL`` times the first
+    (numerically rank-deficient data: nothing to filter, the caller's fallback decides).
+    """
+    lead = w[:, n - 1]
+    upper = np.maximum(w[:, n], FLOOR * lead) if w.shape[1] > n else 0.5 * lead
+    return np.where(lead > RANK_TOL * w[:, 0], upper, 0.0)
+
+
 def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: float = TOL,
              max_steps: int = MAX_STEPS, degree: int = DEGREE,
-             extra: int = EXTRA,
+             extra: int = EXTRA, upper: np.ndarray | None = None,
              overwrite: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Leading ``n`` eigenpairs of each symmetric positive semi-definite matrix in a stack.
 
@@ -168,6 +188,11 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
     start : ndarray, shape (B, m, k), optional
         Starting block; default ``g`` times a fixed block. A wider block (k > n + extra) is
         reduced by one Rayleigh–Ritz step to its ``n + extra`` leading Ritz vectors.
+    upper : ndarray, shape (B,), optional
+        With ``start``: a filter bound known from a nearby problem (:func:`filter_bound` of
+        its Ritz values), so that the start is filtered once before the first Rayleigh–Ritz
+        step and its test, saving one (the test decides as always; a bound that is not
+        positive leaves that start unfiltered).
     overwrite : bool
         Let the iteration reuse ``g`` (C-contiguous) to hold the matrices still iterating, so
         that no stack of matrices is copied; ``g``'s content is lost.
@@ -198,6 +223,13 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
     ok = np.zeros(bsz, dtype=bool)
     active = np.arange(bsz)
     ga = g
+    if upper is not None and start is not None:
+        pre = upper > 0
+        if pre.all():
+            x = _chebyshev(ga, x, degree, upper)
+        elif pre.any():
+            x = x.copy()
+            x[pre] = _chebyshev(ga[pre], x[pre], degree, upper[pre])
     w, x, gx = _rayleigh_ritz(ga, x)
     if w.shape[1] > p:
         w, x, gx = (np.ascontiguousarray(w[:, :p]), np.ascontiguousarray(x[:, :, :p]),
@@ -208,7 +240,7 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
         res = np.sqrt(np.einsum("bij,bij->bj", d, d)[:, :n].max(axis=1))  # largest Ritz residual
         gap = w[:, n - 1] - w[:, n] if p > n else w[:, n - 1]
         converged = (gap > 0) & (res <= tol * gap)
-        upper = w[:, n] if p > n else 0.5 * w[:, n - 1]
+        upper = filter_bound(w, n)
         # a spectrum with no positive bound to filter below (numerically rank-deficient data),
         # or a non-finite one, cannot be iterated: the caller's exact fallback takes it
         done = converged | ~(np.isfinite(res) & (upper > 0))
@@ -262,7 +294,13 @@ class _Scratch:
 
 
 def _krylov(a, v, count):
-    """``[v, a v, ..., a^(count-1) v]`` for stacks, each column scaled to unit norm."""
+    """``[v, a v, ..., a^(count-1) v]`` for stacks, each column scaled to unit norm.
+
+    ``v`` has shape (B, m) (one vector) or (B, m, q) (one Krylov sequence per column).
+    """
+    if v.ndim == 3:
+        return np.concatenate([_krylov(a, np.ascontiguousarray(v[:, :, j]), count)
+                               for j in range(v.shape[2])], axis=2)
     cols = [v / np.linalg.norm(v, axis=1, keepdims=True)]
     for _ in range(count - 1):
         w = (a @ cols[-1][:, :, None])[:, :, 0]
@@ -271,67 +309,175 @@ def _krylov(a, v, count):
 
 
 def _updated_start(block, kry):
-    """A start for the leading eigenvectors of ``K1 + h h^T`` from those of ``K1``.
+    """A start for the leading eigenvectors of ``K1 + L L^T`` from those of ``K1``.
 
-    The new eigenvectors are ``(lambda - K1)^-1 h`` (secular equation); outside the converged
-    block ``K1`` is small beside ``lambda``, so a few Krylov vectors ``K1^j h``
-    (``kry = _krylov(K1, h, KRYLOV)``) capture them up to a factor (noise / signal eigenvalue)
+    The new eigenvectors lie in the span of ``(lambda - K1)^-1 L`` (secular equation); outside
+    the converged block ``K1`` is small beside ``lambda``, so a few Krylov vectors ``K1^j L``
+    (``kry = _krylov(K1, L, KRYLOV)``) capture them up to a factor (noise / signal eigenvalue)
     per vector.
     """
     return np.concatenate([block, kry], axis=2)
 
 
-def _bordered_start(block, kry):
+def _bordered_start(block, kry, border=1):
     """A start for the leading eigenvectors of ``G`` from those of its leading block ``G1``.
 
-    ``G = [[G1, g], [g^T, gamma]]``: the new eigenvectors are ``[x; xi]`` with
-    ``x = -xi (G1 - lambda)^-1 g``, spanned by the old block, the Krylov vectors
-    ``kry = _krylov(G1, g, KRYLOV)`` and the last coordinate.
+    ``G = [[G1, g], [g^T, gamma]]`` (``g`` with ``border`` columns): the new eigenvectors are
+    ``[x; xi]`` with ``x = -(G1 - lambda)^-1 g xi``, spanned by the old block, the Krylov
+    vectors ``kry = _krylov(G1, g, KRYLOV)`` and the last ``border`` coordinates.
     """
     bsz, m1, _ = block.shape
     top = np.concatenate([block, kry], axis=2)
-    last = np.zeros((bsz, 1, top.shape[2] + 1))
-    last[:, 0, -1] = 1.0
-    return np.concatenate([np.concatenate([top, np.zeros((bsz, m1, 1))], axis=2), last], axis=1)
+    width = top.shape[2] + border
+    last = np.zeros((bsz, border, width))
+    last[:, :, top.shape[2]:] = np.eye(border)
+    return np.concatenate([np.concatenate([top, np.zeros((bsz, m1, border))], axis=2), last],
+                          axis=1)
 
 
-def _row_side_shift(k, hl, u, w):
-    """MSTD's ``B`` (:func:`bench.kernels.shift_matrix`) from the row-side Gram matrix ``K``.
+def _row_side_products(k, hl, u, w, outputs=1):
+    """``G2^T G1`` and the last block ``g`` of ``S2 = H^T U S^-1``, from the row-side Gram ``K``.
 
-    ``S2 = H^T U S^-1`` (``U``, ``S^2 = w``: the leading eigenpairs of ``H H^T``), so ``S2``
-    without its last / first row is ``H1^T U S^-1`` / ``H2^T U S^-1`` and
-    ``G2^T G1 = S^-1 U^T (H2 H1^T) U S^-1`` with ``H2 H1^T = K[1:, :r]``; its last row is
-    ``g_l = h_l^T U S^-1``. No product with ``H`` itself is needed.
+    ``U``, ``S^2 = w``: the leading eigenpairs of ``H H^T``. ``S2`` without its last / first
+    block row is ``H1^T U S^-1`` / ``H2^T U S^-1``, so ``G2^T G1 = S^-1 U^T (H2 H1^T) U S^-1``
+    with ``H2 H1^T = K[p:, :r p]`` (``p = outputs``), and ``g = L^T U S^-1`` with ``L`` the last
+    (block) column of ``H``: ``hl`` (B, r p) for one input, (B, r p, q) for q inputs, when
+    ``g`` has shape (B, n) or (B, q, n). No product with ``H`` itself is needed. MSTD's ``B``
+    is :func:`bench.kernels.mstd.shift_from_products` or
+    :func:`bench.kernels.mimo.block_shift_from_products` of the two.
     """
     rows = u.shape[1]
     s_inv = 1.0 / np.sqrt(w)
-    g21 = _tmul(u, k[:, 1:, :rows] @ u) * s_inv[:, :, None] * s_inv[:, None, :]
-    gl = np.einsum("bi,bij->bj", hl, u) * s_inv
-    return shift_from_products(g21, gl)
+    g21 = _tmul(u, k[:, outputs:, :rows] @ u) * s_inv[:, :, None] * s_inv[:, None, :]
+    if hl.ndim == 2:
+        return g21, np.einsum("bi,bij->bj", hl, u) * s_inv
+    return g21, _tmul(hl, u) * s_inv[:, None, :]
 
 
-def _fallback(y, columns, order, bad, era_poles, mstd_poles, sv_era, sv_mstd):
-    """Recompute unconverged rows by the plain full SVD."""
-    from .era import era as era_plain
-    from .mstd import mstd as mstd_plain
+def tls_shift(g21: np.ndarray, gl: np.ndarray, gf: np.ndarray) -> np.ndarray:
+    """TLS-ESPRIT's shift operator from products of an orthonormal ``S`` ((m x n), columns
+    spanning the signal subspace), without forming ``[S[:-1], S[1:]]``.
 
-    if bad.any():
-        if era_poles is not None:
-            e = era_plain(y[bad], columns, order)
-            era_poles[bad], sv_era[bad] = e.poles, e.singular_values[:, :order]
-        if mstd_poles is not None:
-            m = mstd_plain(y[bad], columns, order)
-            mstd_poles[bad], sv_mstd[bad] = m.poles, m.singular_values[:, :order]
+    With ``G1 = S[:-1]``, ``G2 = S[1:]``, the Gram of the pair is
+    ``[[I - g_l g_l^T, (G2^T G1)^T], [G2^T G1, I - g_f g_f^T]]`` (``g_l``, ``g_f``: the last and
+    first rows of ``S``); its eigenvectors ``W`` of the ``n`` smallest eigenvalues span the
+    pair's ``n`` trailing right singular vectors (the minor subspace is set apart from the
+    rest by a gap of order 1, so forming the Gram costs no accuracy in it), and the operator
+    is ``-W[:n] W[n:]^-1``, as in :func:`bench.kernels.tls_esprit`.
+
+    Parameters
+    ----------
+    g21 : ndarray, shape (B, n, n)
+        ``G2^T G1``.
+    gl, gf : ndarray, shape (B, n)
+
+    Returns
+    -------
+    ndarray, shape (B, n, n)
+        NaN where an input is not finite or ``W[n:]`` is singular.
+    """
+    n = gl.shape[-1]
+    c = np.empty(gl.shape[:-1] + (2 * n, 2 * n))
+    eye = np.eye(n)
+    c[:, :n, :n] = eye - gl[:, :, None] * gl[:, None, :]
+    c[:, n:, n:] = eye - gf[:, :, None] * gf[:, None, :]
+    c[:, n:, :n] = g21
+    c[:, :n, n:] = np.swapaxes(g21, -1, -2)
+    finite = np.isfinite(c).all(axis=(1, 2))
+    c[~finite] = np.eye(2 * n)  # eigh raises on NaN; these rows are NaN below
+    z = np.linalg.eigh(c)[1][:, :, :n]  # ascending eigenvalues: the n smallest
+    psi = -z[:, :n, :] @ per_matrix_or_nan(np.linalg.inv, np.ascontiguousarray(z[:, n:, :]))
+    psi[~finite] = np.nan
+    return psi
+
+
+def _edge_products(s2):
+    """``G2^T G1``, the last and the first row of an explicit orthonormal ``S`` (B, m, n)."""
+    return _tmul(s2[:, 1:], s2[:, :-1]), s2[:, -1], s2[:, 0]
+
+
+def block_hankel_gram(y: np.ndarray, length: int, size: int, out: np.ndarray | None = None,
+                      work: np.ndarray | None = None) -> np.ndarray:
+    """The Gram matrix ``Hs Hs^T`` of the block Hankel matrix ``Hs`` with block ``(i, t) =
+    y[:, i + t]`` (``a x b``), ``size`` block rows and ``length`` block columns.
+
+    :func:`hankel_gram` for blocks: one batched BLAS product of a strided copy (``Hs^T``, which
+    is left in ``work``). For ``y`` of shape (B, N, p, q) and a block Hankel ``H`` with ``r``
+    block rows and ``c + 1`` block columns (:func:`bench.kernels.block_hankel`), ``H^T H`` is
+    ``block_hankel_gram(swapaxes(y, -1, -2), r, c + 1)`` (``work`` then holds ``H``) and
+    ``H H^T`` is ``block_hankel_gram(y, c + 1, r)``.
+
+    Parameters
+    ----------
+    y : ndarray, shape (B, N, a, b)
+    length, size : int
+        ``length + size - 1 <= N``.
+    out : ndarray, shape (B, size a, size a), optional
+    work : ndarray, shape (B, length b, size a), optional
+
+    Returns
+    -------
+    ndarray, shape (B, size a, size a)
+    """
+    bsz, n, a, b = y.shape
+    if length + size - 1 > n:
+        raise ValueError(f"length={length} and size={size} need {length + size - 1} > {n} samples")
+    hs_t = np.empty((bsz, length * b, size * a)) if work is None else work  # [(t, beta), (i, alpha)]
+    win = sliding_window_view(y, size, axis=1)[:, :length]  # [t, alpha, beta, i] = y[t + i]
+    np.copyto(hs_t.reshape(bsz, length, b, size, a), win.transpose(0, 1, 3, 4, 2))
+    if out is None:
+        out = np.empty((bsz, size * a, size * a))
+    return np.matmul(np.swapaxes(hs_t, 1, 2), hs_t, out=out)
+
+
+#: The estimators on the leading subspace of the full Hankel matrix ``H`` (``r x (c + 1)``):
+#: MSTD and TLS-ESPRIT use its right singular vectors, Kung its left ones.
+ON_H = ("mstd", "kung", "tls-esprit")
+#: The estimators :func:`era_mstd` computes from one Gram matrix.
+SHARED = ("era",) + ON_H
+
+
+def _plain_siso():
+    return {"era": era, "mstd": mstd, "kung": kung, "tls-esprit": tls_esprit}
+
+
+def _plain_mimo():
+    return {"era": era_mimo, "mstd": mstd_mimo}
+
+
+def _fallback(y, columns, order, bad, poles, sv, plain):
+    """Recompute the rows ``bad[method]`` by the plain (batched LAPACK) SVD path."""
+    for m in poles:
+        if bad[m].any():
+            e = plain[m](y[bad[m]], columns, order)
+            poles[m][bad[m]], sv[m][bad[m]] = e.poles, e.singular_values[:, :order]
+
+
+def _by_blocks(y, columns, order, methods, plain, sample_axes):
+    """Run :func:`_gram_block` over blocks of ``BLOCK`` signals (the last ``sample_axes`` axes
+    of ``y`` are one signal) and put the results back in the leading shape of ``y``."""
+    lead = y.shape[:y.ndim - sample_axes]
+    flat = y.reshape((-1,) + y.shape[y.ndim - sample_axes:])
+    y4 = flat.reshape(flat.shape + (1, 1)) if sample_axes == 1 else flat
+    scratch = _Scratch()
+    blocks = [_gram_block(y4[s:s + BLOCK], columns, order, methods, scratch, plain)
+              for s in range(0, max(len(y4), 1), BLOCK)]
+    return {m: PoleEstimate(np.concatenate([b[m].poles for b in blocks]).reshape(*lead, order),
+                            np.concatenate([b[m].singular_values for b in blocks])
+                            .reshape(*lead, order))
+            for m in blocks[0]}
 
 
 @scale_free()
 def era_mstd(y: np.ndarray, columns: int, order: int,
              methods: tuple[str, ...] = ("era", "mstd")) -> dict[str, PoleEstimate]:
-    """ERA and/or MSTD poles of every signal, sharing one structured Gram matrix.
+    """ERA, MSTD, Kung and/or TLS-ESPRIT poles of every signal, sharing one structured Gram.
 
-    Same conventions and poles as :func:`bench.kernels.era` and :func:`bench.kernels.mstd`
-    (to the convergence tolerance); ``singular_values`` holds only the ``order`` leading ones.
-    Signals are processed in blocks of ``BLOCK`` so that the working set stays in cache.
+    Same conventions and poles as :func:`bench.kernels.era`, :func:`bench.kernels.mstd`,
+    :func:`bench.kernels.kung` and :func:`bench.kernels.tls_esprit` (to the convergence
+    tolerance); ``singular_values`` holds only the ``order`` leading ones. MSTD, Kung and
+    TLS-ESPRIT share one leading subspace of ``H``. Signals are processed in blocks of
+    ``BLOCK`` so that the working set stays in cache.
 
     Parameters
     ----------
@@ -339,98 +485,256 @@ def era_mstd(y: np.ndarray, columns: int, order: int,
     columns : int
         Column count ``c`` of ERA's ``H1``.
     order : int
-    methods : tuple of {"era", "mstd"}
+    methods : tuple of {"era", "mstd", "kung", "tls-esprit"}
 
     Returns
     -------
     dict
         Method name -> :class:`PoleEstimate` with leading batch shape of ``y``.
     """
+    unknown = set(methods) - set(SHARED)
+    if unknown:
+        raise ValueError(f"methods={tuple(methods)!r}: each must be one of {', '.join(SHARED)}")
     y = np.asarray(y, dtype=float)
-    lead, n_samp = y.shape[:-1], y.shape[-1]
-    check_columns(n_samp, columns, order)
-    y2 = y.reshape(-1, n_samp)
-    scratch = _Scratch()
-    blocks = [_era_mstd_block(y2[s:s + BLOCK], columns, order, methods, scratch)
-              for s in range(0, max(len(y2), 1), BLOCK)]
-    return {m: PoleEstimate(np.concatenate([b[m].poles for b in blocks]).reshape(*lead, order),
-                            np.concatenate([b[m].singular_values for b in blocks])
-                            .reshape(*lead, order))
-            for m in blocks[0]}
+    check_columns(y.shape[-1], columns, order)
+    return _by_blocks(y, columns, order, methods, _plain_siso(), 1)
 
 
-def _era_mstd_block(y2: np.ndarray, columns: int, order: int, methods: tuple[str, ...],
-                    scratch: _Scratch) -> dict[str, PoleEstimate]:
-    """One block of :func:`era_mstd` (shape (B, N) in, flat outputs)."""
-    n_samp = y2.shape[-1]
-    bsz, rows = y2.shape[0], n_samp - columns
-    want_era, want_mstd = "era" in methods, "mstd" in methods
-    era_poles = np.empty((bsz, order), complex) if want_era else None
-    mstd_poles = np.empty((bsz, order), complex) if want_mstd else None
-    sv_era = np.empty((bsz, order)) if want_era else None
-    sv_mstd = np.empty((bsz, order)) if want_mstd else None
-    bad = np.zeros(bsz, dtype=bool)
+@scale_free(3)
+def era_mstd_mimo(y: np.ndarray, columns: int, order: int,
+                  methods: tuple[str, ...] = ("era", "mstd")) -> dict[str, PoleEstimate]:
+    """Block-Hankel ERA and/or MSTD poles (:func:`bench.kernels.era_mimo`,
+    :func:`bench.kernels.mstd_mimo`) of every record, sharing one block Gram matrix.
+
+    The algorithm of :func:`era_mstd` with ``p x q`` blocks: the Gram of the smaller side of the
+    ``(r p) x ((c + 1) q)`` block Hankel matrix, ERA's shifts by one block column, MSTD's
+    leading subspace warm-started from ERA's, the plain SVD as the fallback.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N, p, q)
+    columns : int
+        Block columns ``c`` of ERA's ``H1``.
+    order : int
+    methods : tuple of {"era", "mstd"}
+
+    Returns
+    -------
+    dict
+        Method name -> :class:`PoleEstimate`; ``singular_values`` the ``order`` leading ones.
+    """
+    if set(methods) - {"era", "mstd"}:
+        raise ValueError(f"methods={tuple(methods)!r}: each must be one of era, mstd")
+    y = np.asarray(y, dtype=float)
+    n_samp, p, q = y.shape[-3:]
+    check_columns(n_samp, columns, order, p, q)
+    return _by_blocks(y, columns, order, methods, _plain_mimo(), 3)
+
+
+def _gram_block(y4: np.ndarray, columns: int, order: int, methods: tuple[str, ...],
+                scratch: _Scratch, plain: dict) -> dict[str, PoleEstimate]:
+    """One block of :func:`era_mstd` / :func:`era_mstd_mimo`: ``y4`` of shape (B, N, p, q).
+
+    With ``p = q = 1`` this is exactly the scalar computation (:func:`hankel_gram`, the
+    Sherman–Morrison shift of :func:`bench.kernels.mstd.shift_matrix`); Kung and TLS-ESPRIT
+    are scalar only.
+    """
+    bsz, n_samp, p_out, q_in = y4.shape
+    siso = p_out == q_in == 1
+    y2 = y4[:, :, 0, 0] if siso else None
+    c, rows = columns, n_samp - columns
+    methods = tuple(dict.fromkeys(methods))
+    want_era = "era" in methods
+    on_h = [m for m in methods if m in ON_H]
+    poles = {m: np.empty((bsz, order), complex) for m in methods}
+    sv = {m: np.empty((bsz, order)) for m in methods}
+    bad = {m: np.zeros(bsz, dtype=bool) for m in methods}
     n = order
 
-    if columns + 1 <= rows:  # column side: G = H^T H
-        m = columns + 1
-        g = hankel_gram(y2, rows, m, scratch.get("gram", (bsz, m, m)),
-                        scratch.get("hankel", (bsz, rows, m)))
+    def leading(w):
+        return np.sqrt(np.maximum(w, 0.0))
+
+    def gram(length, size, transpose):
+        """The Gram of the smaller side and, on the GEMM path, its Hankel copy."""
+        a, b = (q_in, p_out) if transpose else (p_out, q_in)
+        out = scratch.get("gram", (bsz, size * a, size * a))
+        work = scratch.get("hankel", (bsz, length * b, size * a))
+        if siso:
+            return hankel_gram(y2, length, size, out, work), work
+        src = np.swapaxes(y4, -1, -2) if transpose else y4
+        return block_hankel_gram(src, length, size, out, work), work
+
+    if (c + 1) * q_in <= rows * p_out:  # column side: G = H^T H
+        cq, m = c * q_in, (c + 1) * q_in
+        g, hs = gram(rows, c + 1, True)  # hs holds H itself on the GEMM path
         start = None
         if want_era:
-            g1 = scratch.get("lead", (bsz, columns, columns))
-            np.copyto(g1, g[:, :columns, :columns])
-            # before g1 is overwritten: the Krylov part of MSTD's start
-            kry = _krylov(g1, np.ascontiguousarray(g[:, :columns, columns]), KRYLOV) \
-                if want_mstd else None
+            g1 = scratch.get("lead", (bsz, cq, cq))
+            np.copyto(g1, g[:, :cq, :cq])
+            # before g1 is overwritten: the Krylov part of the H subspace's start
+            border = g[:, :cq, c] if siso else g[:, :cq, cq:]
+            kry = _krylov(g1, np.ascontiguousarray(border), KRYLOV) if on_h else None
             wb, qb, ok = top_eigh(g1, n, overwrite=True)
-            w, q = wb[:, :n], qb[:, :, :n]
-            bad |= ~ok
-            a = _tmul(q, g[:, :columns, 1:] @ q) / w[:, :, None]
-            era_poles[:] = eigvals_or_nan(a)
-            sv_era[:] = np.sqrt(np.maximum(w, 0.0))
-            if want_mstd:
-                start = _bordered_start(qb, kry)
-        if want_mstd:
+            w, qv = wb[:, :n], qb[:, :, :n]
+            bad["era"] = ~ok
+            a = _tmul(qv, g[:, :cq, q_in:] @ qv) / w[:, :, None]
+            poles["era"][:] = eigvals_or_nan(a)
+            sv["era"][:] = leading(w)
+            if on_h:
+                start = _bordered_start(qb, kry, q_in)
+        if on_h:
             wb, vb, ok = top_eigh(g, n, start, overwrite=True)
             w, v = wb[:, :n], vb[:, :, :n]
-            bad |= ~ok
-            mstd_poles[:] = eigvals_or_nan(shift_matrix(v))
-            sv_mstd[:] = np.sqrt(np.maximum(w, 0.0))
-    else:  # row side: K = Hr Hr^T with r + 1 rows and c columns
-        k = hankel_gram(y2, columns, rows + 1, scratch.get("gram", (bsz, rows + 1, rows + 1)),
-                        scratch.get("hankel", (bsz, columns, rows + 1)))
-        k1 = scratch.get("lead", (bsz, rows, rows))  # batched matmul is slow on views
-        np.copyto(k1, k[:, :rows, :rows])
-        start = kh = kry = None
-        if want_mstd:
-            hl = y2[:, columns:columns + rows]  # last column of H: y[i + c]
-            kh = scratch.get("bordered", (bsz, rows, rows))
-            np.multiply(hl[:, :, None], hl[:, None, :], out=kh)
+            for meth in on_h:
+                bad[meth] = ~ok
+                sv[meth][:] = leading(w)
+            if "mstd" in on_h:
+                b_mat = shift_matrix(v) if siso else block_shift_matrix(v, q_in)
+                poles["mstd"][:] = eigvals_or_nan(b_mat)
+            if "tls-esprit" in on_h:
+                poles["tls-esprit"][:] = eigvals_or_nan(tls_shift(*_edge_products(v)))
+            if "kung" in on_h:
+                h = hs if m <= _STRUCTURED_FROM else hankel(y2, columns)
+                u = (h @ v) / np.sqrt(w)[:, None, :]  # U = H V S^-1
+                poles["kung"][:] = eigvals_or_nan(shift_matrix(u))
+    else:  # row side: K = Hr Hr^T, Hr with r + 1 block rows and c block columns
+        rp = rows * p_out
+        k, _ = gram(c, rows + 1, False)
+        k1 = scratch.get("lead", (bsz, rp, rp))  # batched matmul is slow on views
+        np.copyto(k1, k[:, :rp, :rp])
+        start = kh = kry = hl = None
+        if on_h:
+            # the last (block) column of H: y[i + c], i < r
+            hl = y2[:, c:c + rows] if siso else y4[:, c:c + rows].reshape(bsz, rp, q_in)
+            kh = scratch.get("bordered", (bsz, rp, rp))
+            if siso:
+                np.multiply(hl[:, :, None], hl[:, None, :], out=kh)
+            else:
+                np.matmul(hl, np.swapaxes(hl, 1, 2), out=kh)
             kh += k1
             kry = _krylov(k1, hl, KRYLOV) if want_era else None  # before k1 is overwritten
         if want_era:
             wb, pb, ok = top_eigh(k1, n, overwrite=True)
-            w, p = wb[:, :n], pb[:, :, :n]
-            bad |= ~ok
-            a = _tmul(p, k[:, 1:, :rows] @ p) / w[:, None, :]
-            era_poles[:] = eigvals_or_nan(a)
-            sv_era[:] = np.sqrt(np.maximum(w, 0.0))
-            if want_mstd:
+            w, pv = wb[:, :n], pb[:, :, :n]
+            bad["era"] = ~ok
+            a = _tmul(pv, k[:, p_out:, :rp] @ pv) / w[:, None, :]
+            poles["era"][:] = eigvals_or_nan(a)
+            sv["era"][:] = leading(w)
+            if on_h:
                 start = _updated_start(pb, kry)
-        if want_mstd:
+        if on_h:
             wb, ub, ok = top_eigh(kh, n, start, overwrite=True)
             w, u = wb[:, :n], ub[:, :, :n]
-            bad |= ~ok
-            mstd_poles[:] = eigvals_or_nan(_row_side_shift(k, hl, u, w))
-            sv_mstd[:] = np.sqrt(np.maximum(w, 0.0))
-    _fallback(y2, columns, order, bad, era_poles, mstd_poles, sv_era, sv_mstd)
-    out = {}
-    if want_era:
-        out["era"] = PoleEstimate(era_poles, sv_era)
-    if want_mstd:
-        out["mstd"] = PoleEstimate(mstd_poles, sv_mstd)
-    return out
+            for meth in on_h:
+                bad[meth] = ~ok
+                sv[meth][:] = leading(w)
+            if "mstd" in on_h or "tls-esprit" in on_h:
+                g21, gl = _row_side_products(k, hl, u, w, p_out)
+                if "mstd" in on_h:
+                    b_mat = shift_from_products(g21, gl) if siso else \
+                        block_shift_from_products(g21, gl)
+                    poles["mstd"][:] = eigvals_or_nan(b_mat)
+                if "tls-esprit" in on_h:
+                    gf = np.einsum("bi,bij->bj", y2[:, :rows], u) / np.sqrt(w)  # first row of S
+                    poles["tls-esprit"][:] = eigvals_or_nan(tls_shift(g21, gl, gf))
+            if "kung" in on_h:
+                poles["kung"][:] = eigvals_or_nan(shift_matrix(u))
+    _fallback(y2 if siso else y4, columns, order, bad, poles, sv, plain)
+    return {m: PoleEstimate(poles[m], sv[m]) for m in methods}
 
 
-__all__ = ["era_mstd", "hankel_gram", "top_eigh"]
+@scale_free()
+def ls_fast(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
+    """:func:`bench.kernels.ls` with the regressor's singular values from its triangular factor.
+
+    The poles are those of :func:`bench.kernels.ls` (the same Householder QR, bit for bit);
+    the singular values of the ``(N - n) x n`` regressor ``A = Q R`` are those of the
+    ``n x n`` factor ``R``, so no SVD of ``A`` is taken.
+    """
+    y = np.asarray(y, dtype=float)
+    lead, n_samp = y.shape[:-1], y.shape[-1]
+    check_columns(n_samp, columns, order)
+    poles, _, r = ls_fit(y.reshape(-1, n_samp), order)
+    sv = np.linalg.svd(r, compute_uv=False)
+    return PoleEstimate(poles.reshape(*lead, order), sv.reshape(*lead, order))
+
+
+def cadzow_fast(y: np.ndarray, columns: int, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`bench.kernels.cadzow` with each iteration's rank-``order`` projection from a Gram.
+
+    Each iteration forms the Gram matrix of the smaller side of the current record's Hankel
+    matrix, takes its leading subspace by :func:`top_eigh` warm-started from the previous
+    iteration's Ritz block (consecutive records differ little), and averages the projection
+    ``H V V^T`` (column side) or ``U U^T H`` (row side) along anti-diagonals; a matrix that does
+    not meet the convergence test takes that iteration by the plain SVD. The stopping rule is
+    :func:`bench.kernels.cadzow`'s.
+
+    Returns
+    -------
+    records : ndarray, shape (B, N)
+    iterations : ndarray of int, shape (B,)
+    """
+    y2 = np.array(y, dtype=float).reshape(-1, np.shape(y)[-1])
+    scratch = _Scratch()
+    out = [_cadzow_block(y2[s:s + BLOCK], columns, order, scratch)
+           for s in range(0, max(len(y2), 1), BLOCK)]
+    return np.concatenate([o[0] for o in out]), np.concatenate([o[1] for o in out])
+
+
+def _cadzow_block(y2, columns, order, scratch):
+    bsz, n_samp = y2.shape
+    rows, n = n_samp - columns, order
+    col_side = columns + 1 <= rows
+    m, length = (columns + 1, rows) if col_side else (rows, columns + 1)
+    p = min(n + EXTRA, m)
+    its = np.full(bsz, CADZOW_MAX)
+    cur = y2.copy()
+    active = np.arange(bsz)
+    start = bound = None
+    for it in range(1, CADZOW_MAX + 1):
+        now = cur[active]
+        na = len(active)
+        hs = scratch.get("hankel", (na, length, m))  # H (column side) or H^T (row side)
+        g = hankel_gram(now, length, m, scratch.get("gram", (na, m, m)), hs)
+        if m > _STRUCTURED_FROM:  # the structured Gram does not fill hs
+            h = hankel(now, columns)
+            np.copyto(hs, h if col_side else np.swapaxes(h, 1, 2))
+        w, x, ok = top_eigh(g, n, start, upper=bound, overwrite=True)
+        basis = x[:, :, :n]
+        other = hs @ basis
+        # the rank-n projection as left @ right^T: (H V) V^T or U (H^T U)^T
+        left, right = (other, basis) if col_side else (basis, other)
+        if not ok.all():  # this iteration by the plain SVD, as bench.kernels.cadzow takes it
+            bad = ~ok
+            uu, ss, vt = np.linalg.svd(hankel(now[bad], columns), full_matrices=False)
+            left, right, x = left.copy(), right.copy(), x.copy()
+            left[bad] = uu[:, :, :n] * ss[:, None, :n]
+            right[bad] = np.swapaxes(vt[:, :n, :], -1, -2)
+            x[bad] = np.swapaxes(vt[:, :p, :], -1, -2) if col_side else uu[:, :, :p]
+            w[bad] = ss[:, :p] ** 2
+        new = lowrank_antidiagonal_mean(left, right, n_samp)
+        change = np.linalg.norm(new - now, axis=1) / np.linalg.norm(now, axis=1)
+        cur[active] = new
+        done = change < CADZOW_TOL
+        its[active[done]] = it
+        # the next record's Gram differs little: start from this one's Ritz block, filtered
+        # with this one's bound before the first Rayleigh-Ritz step
+        active, start, bound = active[~done], x[~done], filter_bound(w[~done], n)
+        if not active.size:
+            break
+    return cur, its
+
+
+@scale_free()
+def mstd_iter_fast(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
+    """:func:`bench.kernels.mstd_iter` by :func:`cadzow_fast`, then MSTD by :func:`era_mstd`."""
+    y = np.asarray(y, dtype=float)
+    lead, n_samp = y.shape[:-1], y.shape[-1]
+    check_columns(n_samp, columns, order)
+    den, _ = cadzow_fast(y.reshape(-1, n_samp), columns, order)
+    est = era_mstd(den, columns, order, ("mstd",))["mstd"]
+    return PoleEstimate(est.poles.reshape(*lead, order), est.singular_values.reshape(*lead, order))
+
+
+__all__ = ["SHARED", "block_hankel_gram", "cadzow_fast", "era_mstd", "era_mstd_mimo",
+           "filter_bound", "hankel_gram", "ls_fast", "mstd_iter_fast", "tls_shift", "top_eigh"]

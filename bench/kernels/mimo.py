@@ -14,7 +14,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from .hankel import check_columns
-from .subspace import PoleEstimate, eigvals_or_nan, leading_svd, scale_free
+from .subspace import PoleEstimate, eigvals_or_nan, leading_svd, per_matrix_or_nan, scale_free
 
 
 def block_hankel(y: np.ndarray, columns: int) -> np.ndarray:
@@ -36,10 +36,20 @@ def block_shift_matrix(s2: np.ndarray, inputs: int) -> np.ndarray:
     """
     q = inputs
     g1, g2, g = s2[..., :-q, :], s2[..., q:, :], s2[..., -q:, :]
-    n = s2.shape[-1]
-    inner = np.linalg.inv(np.eye(q) - g @ np.swapaxes(g, -1, -2))
-    bracket = np.eye(n) + np.swapaxes(g, -1, -2) @ inner @ g
-    return np.swapaxes(g2, -1, -2) @ g1 @ bracket
+    return block_shift_from_products(np.swapaxes(g2, -1, -2) @ g1, g)
+
+
+def block_shift_from_products(g21: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """:func:`block_shift_matrix`'s ``B`` from ``G2^T G1`` (..., n, n) and the last block ``g``
+    (..., q, n) of the orthonormal ``S2``.
+
+    Where ``I_q - g g^T`` is singular (an exactly rank-deficient record whose subspace contains
+    the last block column's directions) ``B`` is NaN: a counted failure, not an exception.
+    """
+    q, n = g.shape[-2:]
+    gt = np.swapaxes(g, -1, -2)
+    inner = per_matrix_or_nan(np.linalg.inv, np.eye(q) - g @ gt)
+    return g21 @ (np.eye(n) + gt @ inner @ g)
 
 
 @scale_free(3)
