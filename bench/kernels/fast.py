@@ -1,38 +1,90 @@
-"""Fast, exact leading subspaces for ERA and MSTD: one structured Gram matrix, Chebyshev-filtered
-subspace iteration with a convergence test, and the plain SVD as the fallback.
+"""Fast, exact leading subspaces for the whole estimator family: one structured Gram matrix,
+Chebyshev-filtered subspace iteration with a convergence test, and the plain SVD as the fallback.
 
 Why it is fast
 --------------
 Only the ``order`` leading singular directions are needed, and they are separated from the noise by
-a wide gap. Both methods are written in terms of one Gram matrix of the *smaller* side of the Hankel
-matrix (one batched GEMM for the sizes of the study; from the Hankel structure in O(N * m) instead of
-O(r * c * m) beyond m = 400, see :func:`hankel_gram`):
+a wide gap. Every SVD-based estimator is written in terms of one Gram matrix of the *smaller* side
+of its Hankel matrix (one batched GEMM for the sizes of the study; for a scalar record from the
+Hankel structure in O(N * m) instead of O(r * c * m) beyond m = 400, see :func:`hankel_gram`):
 
 * column side (``c + 1 <= r``): ``G = H^T H``, ``(c+1) x (c+1)``. ERA needs the leading eigenvectors
-  ``Q`` of ``H1^T H1 = G[:c, :c]`` and ``H1^T H2 = G[:c, 1:]``; MSTD the leading eigenvectors of ``G``.
+  ``Q`` of ``H1^T H1 = G[:c, :c]`` and ``H1^T H2 = G[:c, 1:]``; MSTD and TLS-ESPRIT the leading
+  eigenvectors ``V`` of ``G``; Kung ``U = H V S^-1`` (one thin product with ``H``).
 * row side (``r < c + 1``): ``K = Hr Hr^T``, ``(r+1) x (r+1)``, of the Hankel matrix ``Hr`` with
   ``r + 1`` rows and ``c`` columns. ERA needs the leading eigenvectors ``P`` of ``H1 H1^T = K[:r, :r]``
-  and ``H2 H1^T = K[1:, :r]``; MSTD those (``U``) of ``H H^T = H1 H1^T + h_l h_l^T``, and its ``B``
-  from ``S2 = H^T U S^-1`` through ``K[1:, :r]`` and ``h_l`` again, without forming ``S2``.
+  and ``H2 H1^T = K[1:, :r]``; Kung those (``U``) of ``H H^T = H1 H1^T + h_l h_l^T``; MSTD and
+  TLS-ESPRIT take the products of ``S2 = H^T U S^-1`` they need (``G2^T G1``, its edge rows) through
+  ``K[1:, :r]``, ``h_l`` and ``h_f``, without forming ``S2``.
+* block Hankel (``p`` outputs, ``q`` inputs, :func:`era_mstd_mimo`): the same with ``p x q`` blocks
+  (:func:`block_hankel_gram`): shifts by one block column / block row, ``h_l`` the last block column.
 
-Poles from any orthonormal basis ``X`` of the leading subspace: ERA's ``A`` is similar to
-``(X^T G1 X)^-1 X^T M X`` (``G1``, ``M`` the blocks above), and MSTD's ``B`` changes by a similarity
-under a change of basis of ``S2``, so the poles are those of the plain full-SVD computation.
+MSTD, Kung and TLS-ESPRIT share one leading subspace of ``H``, ERA's a second; the second starts from
+the first's Ritz block plus Krylov vectors of the extra column. TLS-ESPRIT's small ``(c x 2n)`` SVD is
+replaced by the eigenvectors of its ``2n x 2n`` Gram (:func:`tls_shift`). LS needs no SVD: its poles
+come from the Householder QR of its regressor as on the plain path, its singular values from the
+``n x n`` factor ``R`` (:func:`ls_fast`).
+
+Poles from any orthonormal basis ``X`` of a leading subspace: ERA's ``A`` is similar to
+``(X^T G1 X)^-1 X^T M X`` (``G1``, ``M`` the blocks above), and the shift operators of MSTD, Kung
+and TLS-ESPRIT change by a similarity under a change of basis, so the poles are those of the plain
+full-SVD computation.
 
 Each leading subspace comes from Chebyshev-filtered subspace iteration (degree ``DEGREE`` per step,
-bounded by the Ritz values of the last Rayleigh–Ritz step); a cold start takes two filter steps
-before its first test, a warm start (MSTD's, from ERA's block) one. Signals go in blocks of
-``BLOCK``, and the large arrays of a block are reused by the next.
+bounded below the wanted spectrum by the Ritz values of the last Rayleigh–Ritz step,
+:func:`filter_bound`); a cold start takes two filter steps before its first test, a warm start one.
+
+Cadzow's iterations (:func:`cadzow_fast`, then MSTD: :func:`mstd_iter_fast`) each need the rank-n
+projection of the current record's Hankel matrix, ``(H V) V^T`` or ``U (H^T U)^T``, averaged along
+anti-diagonals (FFT convolutions of the factors, no ``r x (c+1)`` product): a Gram per iteration,
+its subspace warm-started from the previous iteration's Ritz block and filtered once with the
+previous bound before its first Rayleigh–Ritz step. Consecutive records differ little, so about
+one filter step and one Rayleigh–Ritz step per iteration meet the test; as the iterates approach a
+rank-n Hankel matrix the unwanted spectrum falls to rounding level and the filter bound is floored
+at ``FLOOR`` times the n-th Ritz value. The stopping rule is :func:`bench.kernels.cadzow`'s.
+
+Signals go in blocks of ``BLOCK``, and the large arrays of a block are reused by the next.
 
 What is guaranteed
 ------------------
 Each matrix iterates until the Ritz residuals of its ``order`` leading pairs satisfy
 ``max_j ||G x_j - theta_j x_j|| <= tol * (theta_n - theta_{n+1})`` (``tol = 1e-13``), which bounds
 the sine of the angle to the exact subspace by about ``tol`` (Davis–Kahan, with the Ritz gap as the
-gap estimate). A matrix that has not met the test after ``max_steps`` filter steps is recomputed by
-the plain full SVD. Every matrix is iterated on its own (its work never depends on the other
-matrices in the batch), so results do not depend on batch or chunk size. The test suite checks every
-estimate against the plain full-SVD path to 1e-9 on the full Fig. 1 grid and at 0 dB.
+gap estimate). A matrix that has not met the test after ``max_steps`` filter steps, or whose n-th
+Ritz value is below ``RANK_TOL`` of the first (numerically rank-deficient data), is recomputed by
+the plain SVD: the whole estimate (ERA, MSTD, Kung, TLS-ESPRIT, MIMO), or that Cadzow iteration.
+Every matrix is iterated on its own (its work never depends on the other matrices in the batch), so
+results do not depend on batch or chunk size, bit for bit. The test suite checks every estimate of
+every estimator against one plain ``numpy.linalg.svd`` per realisation to 1e-9 in frequency and
+damping, with identical failures, on the full Fig. 1 grid at 10, 5, 20 and 0 dB and on the MIMO
+grid.
+
+Notes
+-----
+One subspace iteration serves several estimators: Kung's method (shift invariance of the left
+singular subspace, Kung 1978), TLS-ESPRIT (total least squares on the shift equation of the right
+subspace, Roy & Kailath 1989) and MSTD share the leading subspace of ``H``. Cadzow's alternating
+projections (Cadzow 1988) repeat the rank-n projection on slowly changing matrices, which is what
+warm-started subspace iteration exploits. The filtered iteration follows Zhou & Saad (2007) and
+Zhou, Saad, Tiago & Chelikowsky (2006).
+
+References
+----------
+S. Y. Kung, "A new identification and model reduction algorithm via singular value
+decompositions", Proc. 12th Asilomar Conference on Circuits, Systems and Computers, 1978,
+pp. 705-714.
+
+R. Roy and T. Kailath, "ESPRIT - estimation of signal parameters via rotational invariance
+techniques", IEEE Trans. Acoustics, Speech, and Signal Processing 37(7), 1989, pp. 984-995.
+
+J. A. Cadzow, "Signal enhancement - a composite property mapping algorithm", IEEE Trans.
+Acoustics, Speech, and Signal Processing 36(1), 1988, pp. 49-62.
+
+Y. Zhou and Y. Saad, "A Chebyshev-Davidson algorithm for large symmetric eigenproblems", SIAM J.
+Matrix Anal. Appl. 29(3), 2007, pp. 954-971.
+
+Y. Zhou, Y. Saad, M. L. Tiago and J. R. Chelikowsky, "Self-consistent-field calculations using
+Chebyshev-filtered subspace iteration", J. Comput. Phys. 219(1), 2006, pp. 172-184.
 """
 
 from __future__ import annotations
@@ -476,8 +528,9 @@ def era_mstd(y: np.ndarray, columns: int, order: int,
     Same conventions and poles as :func:`bench.kernels.era`, :func:`bench.kernels.mstd`,
     :func:`bench.kernels.kung` and :func:`bench.kernels.tls_esprit` (to the convergence
     tolerance); ``singular_values`` holds only the ``order`` leading ones. MSTD, Kung and
-    TLS-ESPRIT share one leading subspace of ``H``. Signals are processed in blocks of
-    ``BLOCK`` so that the working set stays in cache.
+    TLS-ESPRIT share one leading subspace of ``H``, started from ERA's when ERA is asked for
+    too (so the method set may change their last digits, within the same test). Signals are
+    processed in blocks of ``BLOCK`` so that the working set stays in cache.
 
     Parameters
     ----------

@@ -24,7 +24,7 @@ def working_bytes(method: str, algorithm: str, samples: int, columns: int, order
     method : str
         Estimator name (``era``, ``mstd``, ``ls``, ``kung``, ``tls-esprit``, ``mstd-iter``).
     algorithm : {"fast", "svd", "loop"}
-        The linear-algebra path for ERA and MSTD (see :func:`bench.kernels.estimate_poles`).
+        The linear-algebra path (see :func:`bench.kernels.estimate_poles`).
     samples, columns, order, batch : int
         Record length ``N``, column count ``c`` of ``H1``, model order, number of records.
     outputs, inputs : int
@@ -38,13 +38,14 @@ def working_bytes(method: str, algorithm: str, samples: int, columns: int, order
     rows = (samples - columns) * outputs
     cols = (columns + 1) * inputs
     small = min(rows, cols)
-    if outputs * inputs == 1 and method in ("era", "mstd") and algorithm == "fast":
-        m = min(columns + 1, samples - columns + 1)
-        length = samples - m + 1
-        # Gram, its leading block and the bordered block, the Hankel copy, Ritz blocks
-        per = 3 * m * m + length * m + 12 * m * (order + 8)
+    if algorithm == "fast" and method != "ls":
+        # blocks of signals: the Gram of the smaller (block) Hankel side, its leading block and
+        # the bordered block, the Hankel copy, Ritz blocks (Cadzow's iterations hold less)
+        m = min((columns + 1) * inputs, (samples - columns + 1) * outputs)
+        copy = (samples - columns + 1) * outputs * (columns + 1) * inputs
+        per = 3 * m * m + copy + 12 * m * (order + 8 + 4 * max(outputs, inputs)) + 8 * samples
         return _F8 * min(batch, _FAST_BLOCK) * per
-    if algorithm == "loop" and method in ("era", "mstd"):
+    if algorithm == "loop" and method != "ls":
         # one signal at a time, full_matrices=True: U is rows x rows, V cols x cols
         return _F8 * (rows * rows + cols * cols + 2 * rows * cols)
     if method == "ls":
