@@ -380,9 +380,9 @@ def estimate_all(y: np.ndarray, columns: int, order: int, dt: float, methods: tu
                  ) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     """Poles of every method in ``methods``, and the seconds each computation took.
 
-    The built-in estimators go through :func:`bench.kernels.estimate_poles` (ERA and MSTD on the
-    fast path share one computation, timed as ``"era+mstd"``); each external estimator is
-    called through :func:`call`.
+    The built-in estimators go through :func:`bench.kernels.estimate_poles` (on the fast path
+    ERA, MSTD, Kung and TLS-ESPRIT share one Gram matrix and subspace, and are timed as one
+    computation, e.g. ``"era+mstd"``); each external estimator is called through :func:`call`.
 
     Returns
     -------
@@ -393,12 +393,11 @@ def estimate_all(y: np.ndarray, columns: int, order: int, dt: float, methods: tu
     """
     import time
 
-    from .kernels import estimate_poles
+    from .kernels import SHARED, estimate_poles
 
     clock = clock or time.perf_counter
     by_name = {m.name: m for m in external}
-    shared = tuple(m for m in methods if m in ("era", "mstd")) \
-        if algorithm == "fast" and np.ndim(y) == 2 else ()
+    shared = tuple(m for m in methods if m in SHARED) if algorithm == "fast" else ()
     groups = ([shared] if len(shared) > 1 else []) + [(m,) for m in methods if m not in shared
                                                       or len(shared) == 1]
     poles, seconds = {}, {}

@@ -33,7 +33,6 @@ from numbers import Real
 from typing import Any
 
 import numpy as np
-from scipy.signal import lfilter
 
 from .errors import UserError
 
@@ -154,6 +153,8 @@ class NoiseModel:
         e[head] = w[head]
         if w.shape[axis] > 1:
             # e_j = s w_j + phi e_{j-1} from j = 1, the filter state seeded with phi e_0
+            from scipy.signal import lfilter  # imported only where AR(1) noise is drawn
+
             e[tail] = lfilter([self._scale], [1.0, -self.phi], w[tail], axis=axis,
                               zi=self.phi * w[head])[0]
         return e

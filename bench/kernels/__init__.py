@@ -2,137 +2,73 @@
 
 Nothing here reads configs or files, draws random numbers, logs or plots. Every function
 accepts a leading batch axis (realisations) and returns arrays with the same leading axis.
+The modules: :mod:`.hankel` (the convention), :mod:`.era`, :mod:`.mstd`, :mod:`.family` and
+:mod:`.mimo` (the estimators, batched LAPACK), :mod:`.fast` (their exact Gram paths),
+:mod:`.plain` (one SVD per realisation, the baseline), :mod:`.dispatch` (every estimator by
+name and path), :mod:`.modal` (poles to modes, pairing), :mod:`.subspace` (the return type and
+shared safeguards) and :mod:`.memory` (working-memory estimates).
+
+The names below are imported on first use, so that importing the package (as the config
+reader does, for :data:`KERNEL_VERSION`) costs nothing.
 """
 
-import numpy as np
+import importlib
 
+# Three functions share their module's name: bound here, so that importing the module (which
+# makes it an attribute of the package) cannot shadow them. They import only numpy.
 from .era import era
-from .family import cadzow, kung, ls, mstd_iter, tls_esprit
-from .fast import (
-    SHARED,
-    block_hankel_gram,
-    cadzow_fast,
-    era_mstd,
-    era_mstd_mimo,
-    hankel_gram,
-    ls_fast,
-    mstd_iter_fast,
-    top_eigh,
-)
 from .hankel import hankel, split_shifted
-from .mimo import MIMO_ESTIMATORS, block_hankel, era_mimo, mstd_mimo
-from .modal import assign_to_modes, continuous_poles, frequency_damping, sorted_by_frequency
 from .mstd import mstd, shift_matrix
-from .plain import (
-    era_loop,
-    era_mimo_loop,
-    kung_loop,
-    ls_loop,
-    mstd_iter_loop,
-    mstd_loop,
-    mstd_mimo_loop,
-    tls_esprit_loop,
-)
-from .subspace import PoleEstimate, leading_svd
 
 #: Bumped whenever a kernel change can alter results (even in the last digit): stored work of
 #: another kernel version is never mixed into a run (it is part of the study hash).
 KERNEL_VERSION = 5
 
-#: Estimators by config name; each is ``f(y, columns, order) -> PoleEstimate`` (batched LAPACK).
-ESTIMATORS = {"era": era, "mstd": mstd, "ls": ls, "kung": kung, "tls-esprit": tls_esprit,
-              "mstd-iter": mstd_iter}
-#: The same estimators as one plain SVD per realisation (the baseline).
-LOOP_ESTIMATORS = {"era": era_loop, "mstd": mstd_loop, "ls": ls_loop, "kung": kung_loop,
-                   "tls-esprit": tls_esprit_loop, "mstd-iter": mstd_iter_loop}
-#: Block-Hankel ERA and MSTD, one plain SVD per record.
-MIMO_LOOP_ESTIMATORS = {"era": era_mimo_loop, "mstd": mstd_mimo_loop}
+_WHERE = {
+    "ESTIMATORS": "dispatch",
+    "LOOP_ESTIMATORS": "dispatch",
+    "MIMO_ESTIMATORS": "mimo",
+    "MIMO_LOOP_ESTIMATORS": "dispatch",
+    "PoleEstimate": "subspace",
+    "SHARED": "fast",
+    "assign_to_modes": "modal",
+    "block_hankel": "mimo",
+    "block_hankel_gram": "fast",
+    "cadzow": "family",
+    "cadzow_fast": "fast",
+    "continuous_poles": "modal",
+    "era_loop": "plain",
+    "era_mimo": "mimo",
+    "era_mimo_loop": "plain",
+    "era_mstd": "fast",
+    "era_mstd_mimo": "fast",
+    "estimate_poles": "dispatch",
+    "frequency_damping": "modal",
+    "hankel_gram": "fast",
+    "kung": "family",
+    "kung_loop": "plain",
+    "leading_svd": "subspace",
+    "ls": "family",
+    "ls_fast": "fast",
+    "ls_loop": "plain",
+    "mstd_iter": "family",
+    "mstd_iter_fast": "fast",
+    "mstd_iter_loop": "plain",
+    "mstd_loop": "plain",
+    "mstd_mimo": "mimo",
+    "mstd_mimo_loop": "plain",
+    "sorted_by_frequency": "modal",
+    "tls_esprit": "family",
+    "tls_esprit_loop": "plain",
+    "top_eigh": "fast",
+}
 
 
-def estimate_poles(y, columns: int, order: int, methods, algorithm: str = "fast") -> dict:
-    """Poles of every method in ``methods`` by one linear-algebra path.
-
-    Parameters
-    ----------
-    y : ndarray, shape (R, N), or (R, N, outputs, inputs) for MIMO (ERA and MSTD only)
-    columns, order : int
-    methods : sequence of str
-    algorithm : {"fast", "svd", "loop"}
-        ``fast``: the Gram paths of :mod:`bench.kernels.fast`, exact to their convergence test
-        with a plain-SVD fallback: ERA, MSTD, Kung and TLS-ESPRIT from one structured Gram
-        matrix (:func:`era_mstd`; :func:`era_mstd_mimo` for MIMO), LS with the singular values
-        of its small triangular factor (:func:`ls_fast`), Cadzow's iterations warm-started
-        from one another (:func:`mstd_iter_fast`); ``svd``: batched LAPACK SVDs
-        (:data:`ESTIMATORS`, :data:`MIMO_ESTIMATORS`); ``loop``: one plain SVD per
-        realisation (:data:`LOOP_ESTIMATORS`, :data:`MIMO_LOOP_ESTIMATORS`).
-
-    Returns
-    -------
-    dict
-        Method -> :class:`PoleEstimate`. On the fast path ``singular_values`` holds the
-        ``order`` leading ones; on the others all of them.
-    """
-    if np.ndim(y) == 4:  # (R, N, outputs, inputs): block-Hankel ERA / MSTD
-        if algorithm == "fast":
-            return era_mstd_mimo(y, columns, order, tuple(methods))
-        table = MIMO_LOOP_ESTIMATORS if algorithm == "loop" else MIMO_ESTIMATORS
-        return {m: table[m](y, columns, order) for m in methods}
-    if algorithm != "fast":
-        table = LOOP_ESTIMATORS if algorithm == "loop" else ESTIMATORS
-        return {m: table[m](y, columns, order) for m in methods}
-    out = {}
-    shared = tuple(m for m in methods if m in SHARED)
-    if shared:
-        out.update(era_mstd(y, columns, order, shared))
-    for m in methods:
-        if m == "ls":
-            out[m] = ls_fast(y, columns, order)
-        elif m == "mstd-iter":
-            out[m] = mstd_iter_fast(y, columns, order)
-    return {m: out[m] for m in methods}
+def __getattr__(name: str):
+    if name in _WHERE:
+        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = [
-    "ESTIMATORS",
-    "MIMO_LOOP_ESTIMATORS",
-    "SHARED",
-    "block_hankel_gram",
-    "cadzow_fast",
-    "era_mimo_loop",
-    "era_mstd_mimo",
-    "kung_loop",
-    "ls_fast",
-    "ls_loop",
-    "mstd_iter_fast",
-    "mstd_iter_loop",
-    "mstd_mimo_loop",
-    "tls_esprit_loop",
-    "MIMO_ESTIMATORS",
-    "block_hankel",
-    "era_mimo",
-    "mstd_mimo",
-    "cadzow",
-    "kung",
-    "ls",
-    "mstd_iter",
-    "tls_esprit",
-    "KERNEL_VERSION",
-    "LOOP_ESTIMATORS",
-    "era_loop",
-    "era_mstd",
-    "estimate_poles",
-    "hankel_gram",
-    "mstd_loop",
-    "top_eigh",
-    "PoleEstimate",
-    "assign_to_modes",
-    "continuous_poles",
-    "era",
-    "frequency_damping",
-    "hankel",
-    "leading_svd",
-    "mstd",
-    "shift_matrix",
-    "sorted_by_frequency",
-    "split_shifted",
-]
+__all__ = ["KERNEL_VERSION", "era", "hankel", "mstd", "shift_matrix", "split_shifted",
+           *sorted(_WHERE)]

@@ -18,7 +18,6 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 # Beyond this many candidate permutations the pairing falls back to one Hungarian solve per
 # realisation: the vectorised enumeration grows factorially.
@@ -111,6 +110,8 @@ def assign_to_modes(s_hat: np.ndarray, s_true: np.ndarray) -> np.ndarray:
         total = cost[:, np.arange(m)[None, :], perms].sum(axis=-1)  # (R, P)
         choice = perms[np.argmin(total, axis=1)]  # (R, M)
     else:
+        from scipy.optimize import linear_sum_assignment  # only for many modes
+
         choice = np.empty((rows, m), dtype=np.intp)
         for k in range(rows):
             _, cols = linear_sum_assignment(cost[k])
