@@ -706,6 +706,7 @@ def perf(
     from . import perf as _perf
     from .config import load_config
     from .files import atomic_text
+    from .shipped import shipped
     from .store import git_state, versions, write_csv
 
     cfg = load_config(_config_path(config))
@@ -717,12 +718,21 @@ def perf(
         cols = cfg.sweep.columns[:: max(1, len(cfg.sweep.columns) // 5)]
         cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(
             cfg.sweep, realisations=min(cfg.sweep.realisations, 20), columns=cols))
+        cfg = dataclasses.replace(cfg, points=())
 
     def log(msg: str) -> None:
         typer.echo(msg, err=True)
 
     rounds = repeats if repeats is not None else (1 if quick else 3)
     rows = _perf.throughput(cfg, log, repeats=rounds, min_seconds=0.0 if quick else 10.0)
+    loop_seconds = next(r["seconds"] for r in rows
+                        if r["section"] == "throughput" and r["variant"] == "loop")
+    rows += _perf.process(cfg, loop_seconds, rounds, 2, log)
+    rows += _perf.studies({n: load_config(shipped(n)) for n in ("methods", "mimo")}, log,
+                          quick=quick)
+    if hasattr(_perf, "identify_speed"):
+        rows += _perf.identify_speed(log, quick=quick)
+    rows += _perf.startup(3 if quick else 7, log)
     counts = (100, 1000) if quick else (1000, 100_000)
     rows += _perf.memory(cfg, counts, log)
     if scaling:
@@ -740,43 +750,9 @@ def perf(
               str(rounds)] + (["--quick"] if quick else []) + ([] if scaling else ["--no-scaling"])),
          "versions": versions(),
          "git": git_state()}, indent=2) + "\n")
-    thr = table[table.section == "throughput"].set_index(["variant", "jobs"])
-    loop = thr.loc[("loop", 1)]
-    f1, f2, ind = thr.loc[("fast", 1)], thr.loc[("fast", 2)], thr.loc[("independent", 2)]
-    mem = table[table.section == "memory"]
-    typer.echo(f"grid: {cfg.name}, {int(loop.estimates)} estimates; machine: "
-               f"{_perf.machine()['cpu']}, {_perf.machine()['cores']} cores")
-    typer.echo(f"timing: median of {int(loop.repeats)} interleaved round(s)"
-               + ("" if quick else ", each variant running the study for 10 s or more per round")
-               + "; in brackets, each round's own ratio: median (slowest to fastest round)")
-    typer.echo(f"plain loop (1 process): {loop.estimates_per_second:10.0f} estimates/s")
-    typer.echo(f"fast, 1 worker:         {f1.estimates_per_second:10.0f} estimates/s "
-               f"({f1.speedup_vs_loop:.1f}x the loop [{_span(f1, 'round_speedup')}])")
-    typer.echo(f"fast, 2 workers:        {f2.estimates_per_second:10.0f} estimates/s "
-               f"({f2.speedup_vs_loop:.1f}x the loop [{_span(f2, 'round_speedup')}]; "
-               f"{_one_over(f1, f2):.2f}x one worker "
-               f"[{_span(f2, 'round_vs_one_worker', 2)}])")
-    typer.echo(f"two independent one-worker processes at once: {_one_over(f1, ind):.2f}x one "
-               f"worker [{_span(ind, 'round_vs_one_worker', 2)}] (what the machine gives two "
-               "workers)")
-    typer.echo(f"largest difference from the loop: damping {f2.max_abs_diff_damping:.1e}, "
-               f"frequency {f2.max_abs_diff_frequency_hz:.1e} Hz; NaN-pattern differences "
-               f"{int(f2.nan_pattern_differences)}")
-    for r in mem.itertuples():
-        typer.echo(f"peak memory, {r.realisations} realisations at one grid point: "
-                   f"{r.peak_rss_mib:.0f} MiB")
+    for line in _perf.report(table, cfg.name, quick):
+        typer.echo(line)
     typer.echo(f"written: {out_dir / 'perf.csv'}")
-
-
-def _one_over(one, other) -> float:
-    """Median one-worker time over another variant's median time."""
-    return one.seconds / other.seconds
-
-
-def _span(row, name: str, digits: int = 1) -> str:
-    """``median (min-max)`` of a perf row's per-round ratio ``name``."""
-    return (f"{row[name + '_median']:.{digits}f} ({row[name + '_min']:.{digits}f}-"
-            f"{row[name + '_max']:.{digits}f})")
 
 
 def main() -> None:

@@ -279,6 +279,81 @@ def scaling(config: Config, samples: tuple[int, ...], realisations: tuple[int, .
     return rows
 
 
+def _child_seconds(args: list[str], repeats: int) -> list[float]:
+    """Wall seconds of ``repeats`` runs of a fresh Python process with ``args``."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, *args], check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def process(config: Config, loop_seconds: float, repeats: int, jobs: int,
+            log: Callable[[str], None]) -> list[dict]:
+    """The whole ``mstd-bench run`` command, as a user waits for it, against the plain loop.
+
+    Each repeat runs the command in a fresh process into a new directory (imports, worker
+    start-up, the sweep, the tables and the figures); ``speedup_vs_loop`` is the plain loop's
+    time on the same grid (estimates only, from :func:`throughput`) over the command's.
+    """
+    import tempfile
+
+    import tomli_w
+
+    rows = []
+    for k in range(repeats):
+        log(f"whole process {k + 1}/{repeats}: mstd-bench run {config.name} --jobs {jobs} ...")
+        with tempfile.TemporaryDirectory(prefix="mstd-bench-perf-run-") as tmp:
+            path = Path(tmp) / f"{config.name}.toml"  # the grid the loop was timed on
+            path.write_text(tomli_w.dumps(config.to_dict()), encoding="utf-8")
+            sec = _child_seconds(["-m", "bench", "run", str(path), "--out", f"{tmp}/run",
+                                  "--quiet", "--jobs", str(jobs)], 1)[0]
+        rows.append({"section": "process", "variant": "run", "jobs": jobs, "round": k + 1,
+                     "seconds": sec, "loop_seconds": loop_seconds,
+                     "process_speedup_vs_loop": loop_seconds / sec})
+    return rows
+
+
+def startup(repeats: int, log: Callable[[str], None]) -> list[dict]:
+    """``mstd-bench --help`` and ``--version`` against the bare interpreter's start."""
+    log("start-up ...")
+    bare = float(np.median(_child_seconds(["-c", "pass"], repeats)))
+    rows = []
+    for what in ("--help", "--version"):
+        sec = float(np.median(_child_seconds(["-m", "bench", what], repeats)))
+        rows.append({"section": "startup", "variant": what, "jobs": 1, "seconds": sec,
+                     "interpreter_seconds": bare, "beyond_interpreter_seconds": sec - bare,
+                     "repeats": repeats})
+    return rows
+
+
+def studies(configs: dict[str, Config], log: Callable[[str], None],
+            quick: bool = False) -> list[dict]:
+    """Whole studies on the fast paths against their batched-LAPACK paths (``svd``), one
+    worker, one run each: the estimators beyond the Fig. 1 path and MIMO."""
+    rows = []
+    for name, cfg in configs.items():
+        if quick:
+            cfg = _variant(cfg, cfg.estimate.algorithm, realisations=min(cfg.sweep.realisations, 10),
+                           columns=cfg.sweep.columns[:: max(1, len(cfg.sweep.columns) // 3)])
+        times = {}
+        for alg in ("svd", "fast"):
+            log(f"study {name}: {alg} ...")
+            res, times[alg], _ = _sampled(_variant(cfg, alg), 1, 0.0)
+            if alg == "svd":
+                ref = res
+        dd, nan_d = _max_diff(res.damping, ref.damping)
+        for alg, sec in times.items():
+            rows.append({"section": "studies", "variant": alg, "study": name, "jobs": 1,
+                         "seconds": sec, "estimates": _estimates(cfg),
+                         "samples": cfg.signal.samples, "realisations": cfg.sweep.realisations,
+                         "study_speedup": times["svd"] / sec,
+                         **({"max_abs_diff_damping": dd, "nan_pattern_differences": nan_d}
+                            if alg == "fast" else {})})
+    return rows
+
+
 #: What ``mstd-bench perf`` writes into its output directory.
 OUTPUTS = ("perf.csv", "perf.json")
 
@@ -312,6 +387,59 @@ def check_out(out: Path) -> Path:
         if (out / name).exists() and not (out / name).is_file():
             raise UserError(f"{out / name} is not a regular file")
     return out
+
+
+def _span(row, name: str, digits: int = 1) -> str:
+    """``median (min-max)`` of a perf row's per-round ratio ``name``."""
+    return (f"{row[name + '_median']:.{digits}f} ({row[name + '_min']:.{digits}f}-"
+            f"{row[name + '_max']:.{digits}f})")
+
+
+def report(table: pd.DataFrame, grid: str, quick: bool) -> list[str]:
+    """The benchmark's figures as lines for the terminal."""
+    thr = table[table.section == "throughput"].set_index(["variant", "jobs"])
+    loop = thr.loc[("loop", 1)]
+    f1, f2, ind = thr.loc[("fast", 1)], thr.loc[("fast", 2)], thr.loc[("independent", 2)]
+    m = machine()
+    lines = [f"grid: {grid}, {int(loop.estimates)} estimates; machine: {m['cpu']}, "
+             f"{m['cores']} cores",
+             f"timing: median of {int(loop.repeats)} interleaved round(s)"
+             + ("" if quick else ", each variant running the study for 10 s or more per round")
+             + "; in brackets, each round's own ratio: median (slowest to fastest round)",
+             f"plain loop (1 process): {loop.estimates_per_second:10.0f} estimates/s",
+             f"fast, 1 worker:         {f1.estimates_per_second:10.0f} estimates/s "
+             f"({f1.speedup_vs_loop:.1f}x the loop [{_span(f1, 'round_speedup')}])",
+             f"fast, 2 workers:        {f2.estimates_per_second:10.0f} estimates/s "
+             f"({f2.speedup_vs_loop:.1f}x the loop [{_span(f2, 'round_speedup')}]; "
+             f"{f1.seconds / f2.seconds:.2f}x one worker "
+             f"[{_span(f2, 'round_vs_one_worker', 2)}])",
+             f"two independent one-worker processes at once: {f1.seconds / ind.seconds:.2f}x "
+             f"one worker [{_span(ind, 'round_vs_one_worker', 2)}] (what the machine gives two "
+             "workers)",
+             f"largest difference from the loop: damping {f2.max_abs_diff_damping:.1e}, "
+             f"frequency {f2.max_abs_diff_frequency_hz:.1e} Hz; NaN-pattern differences "
+             f"{int(f2.nan_pattern_differences)}"]
+    proc = table[table.section == "process"]
+    if len(proc):
+        s = proc.process_speedup_vs_loop
+        lines.append(f"whole `mstd-bench run {grid} --jobs 2` process: median "
+                     f"{proc.seconds.median():.2f} s, {s.median():.1f}x the plain loop "
+                     f"({s.min():.1f}-{s.max():.1f})")
+    for r in table[(table.section == "studies") & (table.variant == "fast")].itertuples():
+        lines.append(f"study {r.study}: fast {r.estimates_per_second:.0f} estimates/s, "
+                     f"{r.study_speedup:.1f}x its batched-LAPACK path (largest difference "
+                     f"{r.max_abs_diff_damping:.1e})")
+    for r in table[table.section == "identify"].itertuples():
+        lines.append(f"identify: {getattr(r, 'label', r.variant)}: {r.seconds:.2f} s"
+                     + (f", peak {r.peak_rss_mib:.0f} MiB" if hasattr(r, "peak_rss_mib")
+                        and r.peak_rss_mib == r.peak_rss_mib else ""))
+    for r in table[table.section == "startup"].itertuples():
+        lines.append(f"mstd-bench {r.variant}: {r.seconds:.2f} s, "
+                     f"{r.beyond_interpreter_seconds:.2f} s beyond the interpreter's start")
+    for r in table[table.section == "memory"].itertuples():
+        lines.append(f"peak memory, {r.realisations} realisations at one grid point: "
+                     f"{r.peak_rss_mib:.0f} MiB")
+    return lines
 
 
 def machine() -> dict[str, str]:

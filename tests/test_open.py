@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import study_doc
-from toml_writer import dumps
+from tomli_w import dumps
 from typer.testing import CliRunner
 
 from bench.cli import app

@@ -16,7 +16,7 @@ from conftest import study_doc
 from hypothesis import example, given
 from hypothesis import strategies as st
 from test_config import BAD, _set, shown
-from toml_writer import dumps
+from tomli_w import dumps
 from typer.testing import CliRunner
 
 from bench.cli import app

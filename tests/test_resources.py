@@ -11,7 +11,7 @@ import tracemalloc
 import numpy as np
 import pytest
 from conftest import study_doc
-from toml_writer import dumps
+from tomli_w import dumps
 from typer.testing import CliRunner
 
 from bench import sweep
