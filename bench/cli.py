@@ -465,8 +465,12 @@ def verify(
 
     Exit 0 whatever the verdicts (they are findings, not errors); 2 on a bad run directory.
     """
+    import math
+
     from .pipeline import verify as _verify
 
+    if not math.isfinite(ratio) or ratio <= 0:
+        raise UserError(f"--ratio = {ratio!r}: must be a finite number > 0")
     judged, summary = _verify(run_dir, ratio=ratio,
                               command=shlex.join(["mstd-bench", *sys.argv[1:]]))
     if fmt == "json":

@@ -43,6 +43,10 @@ ALGORITHMS = ("fast", "svd", "loop")
 FREQUENCY_UNITS = ("rad/s", "Hz")
 DEFAULT_CHUNK = 250
 MAX_RESULT_BYTES = 8 * 2**30
+#: Largest record (one realisation at every SNR, with its noise) a study may hold at once.
+MAX_RECORD_BYTES = 2**30
+#: Most work units a study may have (each is a file and a task).
+MAX_UNITS = 1_000_000
 
 
 class ConfigError(UserError, ValueError):
@@ -51,7 +55,20 @@ class ConfigError(UserError, ValueError):
     def __init__(self, field: str, value: Any, rule: str, source: str | None = None):
         self.field, self.value, self.rule, self.source = field, value, rule, source
         where = f"{source}: " if source else ""
-        super().__init__(f"{where}{field} = {value!r}: {rule}")
+        if field == "<file>":  # the file itself: its path is the value
+            message = f"{value}: {rule}"
+        elif rule == "missing" or value is None and rule.startswith("missing"):
+            message = f"{where}{field}: {rule} (required)"
+        else:
+            message = f"{where}{field} = {_shown(value)}: {rule}"
+        super().__init__(message)
+
+
+def _shown(value: Any) -> str:
+    """A value as a message shows it: numbers as plain Python numbers, not numpy reprs."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    return repr(value)
 
 
 @dataclass(frozen=True)
@@ -351,15 +368,16 @@ def _check_power(signal: SignalModel, source: str | None) -> None:
         raise ConfigError(
             "signal", value,
             f"the noise-free signal's mean square{where} must be a positive, finite, normal "
-            "number (the SNR is defined relative to it); check signal.dt and the modes' "
-            "amplitude and frequency (a phase advance or amplitude that under- or overflows)",
-            source)
+            f"number (the SNR is defined relative to it); check signal.dt = {signal.dt!r} and "
+            "the modes' amplitude and frequency (a phase advance or amplitude that under- or "
+            "overflows)", source)
 
 
 def _name(doc: dict, source: str | None) -> str:
     name = _required(doc, "name", "", source)
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name):
-        raise ConfigError("name", name, "must be letters, digits, '.', '_' or '-'", source)
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}", name):
+        raise ConfigError("name", name, "must be 1 to 100 letters, digits, '.', '_' or '-' (it "
+                          "names the default run directory)", source)
     return name
 
 
@@ -550,17 +568,17 @@ def _run(doc: dict, source: str | None) -> Run:
     return Run(jobs, chunk)
 
 
-def _check_size(signal: SignalModel, sweep: Sweep, estimate: Estimate,
+def _check_size(signal: SignalModel, sweep: Sweep, estimate: Estimate, run: Run,
                 source: str | None) -> None:
     """Sizes that no machine could hold, refused by arithmetic before anything is allocated."""
     ch = signal.outputs * signal.inputs
     # one realisation's records at every SNR, with their noise: the smallest possible unit
     record = 16 * len(sweep.snr_db) * signal.samples * ch
-    if record > MAX_RESULT_BYTES:
+    if record > MAX_RECORD_BYTES:
         raise ConfigError(
             "signal.samples", signal.samples,
             f"one realisation's records ({len(sweep.snr_db)} SNRs x {ch} channel(s)) would need "
-            f"{record / 2**30:.1f} GiB of memory (limit {MAX_RESULT_BYTES / 2**30:.0f} GiB)",
+            f"{record / 2**30:.1f} GiB of memory (limit {MAX_RECORD_BYTES / 2**30:.0f} GiB)",
             source)
     # every per-realisation estimate is kept in memory (damping and frequency, 8 bytes each)
     need = (16 * sweep.realisations * len(sweep.columns) * len(sweep.snr_db)
@@ -571,6 +589,12 @@ def _check_size(signal: SignalModel, sweep: Sweep, estimate: Estimate,
             f"the per-realisation results would need {need / 2**30:.1f} GiB of memory (limit "
             f"{MAX_RESULT_BYTES / 2**30:.0f} GiB): use fewer realisations or a smaller grid, "
             "or split the study by seed", source)
+    units = len(sweep.columns) * -(-sweep.realisations // run.chunk)
+    if units > MAX_UNITS:
+        raise ConfigError(
+            "run.chunk", run.chunk, f"gives {units:,} work units ({len(sweep.columns)} column "
+            f"counts x {sweep.realisations:,} realisations in chunks of {run.chunk}); at most "
+            f"{MAX_UNITS:,}: use a larger run.chunk", source)
 
 
 def _parse_plain(doc: dict, source: str | None) -> Config:
@@ -580,7 +604,7 @@ def _parse_plain(doc: dict, source: str | None) -> Config:
     sweep = _sweep(doc, signal, estimate.order, source)
     run = _run(doc, source)
     noise = _noise(doc, source)
-    _check_size(signal, sweep, estimate, source)
+    _check_size(signal, sweep, estimate, run, source)
     _check_power(signal, source)  # after the size rules: it evaluates the whole record
     return Config(name=name, signal=signal, sweep=sweep, estimate=estimate, run=run,
                   noise=noise)

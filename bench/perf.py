@@ -374,6 +374,10 @@ def check_out(out: Path) -> Path:
         problem = creatable(out)
         if problem:
             raise UserError(f"--out {out}: {problem}")
+        try:
+            out.mkdir(parents=True)  # now, not after minutes of timing
+        except OSError as exc:
+            raise UserError(f"--out {out} cannot be created ({exc.strerror})") from None
         return out
     if not out.is_dir():
         raise UserError(f"--out {out} exists and is not a directory")

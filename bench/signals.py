@@ -116,13 +116,15 @@ class SignalModel:
     def mean_square(self) -> np.ndarray:
         """``mean_k y_k^2`` of the noise-free samples, per channel (shape ``channel_shape``).
 
-        Summed in blocks of ``_BLOCK`` samples, so a long record is never held at once; a
-        record of one block is ``np.mean(clean() ** 2, axis=0)`` exactly.
+        Summed in blocks of ``_BLOCK`` values (samples times channels), so a long record is
+        never held at once; a record of one block is ``np.mean(clean() ** 2, axis=0)``
+        exactly.
         """
-        if self.samples <= _BLOCK:
+        step = max(1, _BLOCK // (self.outputs * self.inputs))  # samples per block
+        if self.samples <= step:
             return np.mean(self.clean() ** 2, axis=0)
-        total = sum(np.sum(self.clean(s, min(s + _BLOCK, self.samples)) ** 2, axis=0)
-                    for s in range(0, self.samples, _BLOCK))
+        total = sum(np.sum(self.clean(s, min(s + step, self.samples)) ** 2, axis=0)
+                    for s in range(0, self.samples, step))
         return total / self.samples
 
     def noise_sigma(self, snr_db: float | np.ndarray) -> np.ndarray:

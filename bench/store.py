@@ -63,6 +63,7 @@ LOCK = ".mstd-bench.lock"
 _LEGACY_OUTPUTS = (SUMMARY, DIFFERENCES, TRENDS, CLAIMS, "fig1.png", "fig1.pdf", "efficiency.png",
                    "efficiency.pdf")
 _MANIFEST_LIMIT = 64 * 2**20
+_CHUNK_LIMIT = 2 * 2**30
 _TABLE_LIMIT = 4 * 2**30
 #: Columns of the tables that hold text; every other column is numeric.
 TEXT_COLUMNS = frozenset({"method", "reference", "quantity", "statistic", "claim", "part",
@@ -149,7 +150,7 @@ def lock_holder(root: Path) -> str | None:
 
     path = Path(root) / LOCK
     try:
-        fd = os.open(path, os.O_RDONLY)
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
     except OSError:
         return None
     try:
@@ -172,7 +173,14 @@ class RunLock:
         import fcntl
 
         self.path = Path(root) / LOCK
-        fh = open(self.path, "a+", encoding="utf-8")  # noqa: SIM115 (held until release)
+        try:
+            # never through a symbolic link: the lock file is ours, whatever else lies there
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o666)
+        except OSError as exc:
+            what = ("is a symbolic link, not this tool's lock file" if exc.errno == errno.ELOOP
+                    else f"cannot be created ({exc.strerror})")
+            raise StoreError(f"{self.path} {what}: {root} cannot be written") from None
+        fh = os.fdopen(fd, "r+", encoding="utf-8")
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
@@ -212,18 +220,57 @@ def _manifest_of(root: Path) -> dict[str, Any] | None:
         raise StoreError(f"{path} is not valid JSON ({exc.__class__.__name__}): the run "
                          "directory is damaged") from None
     if not isinstance(doc, dict):
-        raise StoreError(f"{path} holds a JSON {type(doc).__name__}, not an object: the run "
+        raise StoreError(f"{path} holds a JSON {_json_type(doc)}, not an object: the run "
                          "directory is damaged")
-    for key, kind in (("format_version", int), ("study_hash", str), ("status", str),
-                      ("config", dict)):
-        if not isinstance(doc.get(key), kind):
-            raise StoreError(f"{path}: {key} = {doc.get(key)!r} is missing or not a "
-                             f"{kind.__name__}: the run directory is damaged")
-    for section in ("signal", "sweep", "estimate"):
-        if not isinstance(doc["config"].get(section), dict):
-            raise StoreError(f"{path}: config.{section} = {doc['config'].get(section)!r} is "
-                             "missing or not an object: the run directory is damaged")
+    for where, kind in _MANIFEST_SCHEMA:
+        value, ok = _lookup(doc, where)
+        if not ok or not _is(value, kind):
+            shown = "missing" if not ok else f"a JSON {_json_type(value)}"
+            raise StoreError(f"{path}: {where} is {shown}, expected a JSON {kind}: the run "
+                             "directory is damaged")
+    outputs = doc.get("outputs")
+    if outputs is not None and not (isinstance(outputs, dict) and all(
+            isinstance(v, dict) and _is(v.get("rows", 0), "integer") for v in outputs.values())):
+        raise StoreError(f"{path}: outputs is not an object of file name -> {{rows}}: the run "
+                         "directory is damaged")
     return doc
+
+
+#: What a manifest must hold for the readers (dotted path, JSON type).
+_MANIFEST_SCHEMA = (
+    ("format_version", "integer"), ("study_hash", "string"), ("status", "string"),
+    ("seed", "integer"), ("config", "object"), ("config.name", "string"),
+    ("config.signal", "object"), ("config.signal.samples", "integer"),
+    ("config.signal.frequency_unit", "string"), ("config.sweep", "object"),
+    ("config.sweep.snr_db", "array"), ("config.sweep.realisations", "integer"),
+    ("config.estimate", "object"), ("config.estimate.methods", "array"),
+    ("config.estimate.reference", "string"), ("config.estimate.order", "integer"),
+)
+_JSON_TYPES = {"object": dict, "array": list, "string": str, "number": (int, float),
+               "integer": int, "boolean": bool}
+
+
+def _is(value, kind: str) -> bool:
+    if isinstance(value, bool) and kind != "boolean":
+        return False  # JSON true is not the number 1
+    return isinstance(value, _JSON_TYPES[kind])
+
+
+def _json_type(value) -> str:
+    for name, kind in (("null", type(None)), ("boolean", bool), ("string", str),
+                       ("array", list), ("object", dict), ("number", (int, float))):
+        if isinstance(value, kind):
+            return name
+    return type(value).__name__
+
+
+def _lookup(doc: dict, where: str):
+    value = doc
+    for key in where.split("."):
+        if not isinstance(value, dict) or key not in value:
+            return None, False
+        value = value[key]
+    return value, True
 
 
 def _unfinished(root: Path, manifest: dict[str, Any]) -> str:
@@ -243,7 +290,18 @@ def _unfinished(root: Path, manifest: dict[str, Any]) -> str:
     return f"{root}/{MANIFEST}: status = {status!r} is not one this tool writes"
 
 
-def _parse_table(path: Path, name: str) -> pd.DataFrame:
+#: The key of each table's rows (a swept study's key columns come first, besides these).
+KEY_COLUMNS = {
+    SUMMARY: ("snr_db", "columns", "method", "mode"),
+    DIFFERENCES: ("snr_db", "columns", "mode", "method", "reference"),
+    TRENDS: ("snr_db", "mode", "method", "reference", "quantity", "statistic"),
+    TIMING: ("computation",),
+}
+#: Columns that hold counts: non-negative integers.
+_COUNT_COLUMNS = ("columns", "mode", "realisations", "failures", "paired", "records")
+
+
+def _parse_table(path: Path, name: str, axes: tuple[str, ...] = ()) -> pd.DataFrame:
     try:
         raw = read_bounded(path, _TABLE_LIMIT)
     except ReadError as exc:
@@ -268,6 +326,26 @@ def _parse_table(path: Path, name: str) -> pd.DataFrame:
             raise StoreError(f"{path}: row {i + 2}, column {col!r}: {frame[col].iloc[i]!r} is "
                              "not a number")
         frame[col] = values
+    keys = [*(axes if name in (SUMMARY, DIFFERENCES, TRENDS) else ()), *KEY_COLUMNS.get(name, ())]
+    keys = [k for k in keys if k in frame]
+    for col in keys:
+        empty = np.flatnonzero(frame[col].isna().to_numpy())
+        if empty.size:
+            raise StoreError(f"{path}: row {int(empty[0]) + 2}, column {col!r} is empty")
+    for col in _COUNT_COLUMNS:
+        if col not in frame:
+            continue
+        v = frame[col].to_numpy(float)
+        bad = np.flatnonzero(np.isfinite(v) & ((v != np.round(v)) | (v < 0) | (v >= 2.0**53)))
+        if bad.size:
+            raise StoreError(f"{path}: row {int(bad[0]) + 2}, column {col!r}: "
+                             f"{float(v[int(bad[0])])!r} is not a count (an integer >= 0)")
+    dup = np.flatnonzero(frame.duplicated(keys).to_numpy()) if keys else []
+    if len(dup):
+        i = int(dup[0])
+        raise StoreError(f"{path}: row {i + 2} repeats the key ("
+                         + ", ".join(f"{k}={frame[k].iloc[i]}" for k in keys) + ") of an "
+                         "earlier row")
     return frame
 
 
@@ -329,7 +407,7 @@ class Run:
         if not self.has(name) or not (path.exists() or path.is_symlink()):
             raise StoreError(f"{path} not found: {self.root} is not a finished run of this "
                              "tool, or the table was removed")
-        frame = _parse_table(path, name)
+        frame = _parse_table(path, name, tuple(self.key_columns()))
         outputs = self.manifest.get("outputs")
         rows = outputs.get(name, {}).get("rows") if isinstance(outputs, dict) else None
         if isinstance(rows, int) and len(frame) != rows:
@@ -415,7 +493,10 @@ class RunStore:
             return None
         old = _manifest_of(root)
         if old is None:
-            others = sorted(p.name for p in root.iterdir() if p.name != LOCK)
+            # what a run killed before its manifest was written can leave: the lock, and an
+            # empty chunks/ of an older version of this tool
+            others = sorted(p.name for p in root.iterdir() if p.name != LOCK and not (
+                p.name == CHUNKS and p.is_dir() and not p.is_symlink() and not any(p.iterdir())))
             if others:
                 shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
                 raise StoreError(
@@ -464,12 +545,9 @@ class RunStore:
             if old is not None and (foreign or force):
                 self._remove_outputs(old)
                 old = None
-            self.chunk_dir.mkdir(exist_ok=True)
-            for p in self.chunk_dir.iterdir():  # left by a killed run: never complete
-                if p.name.startswith(".") and _CHUNK_FILE.fullmatch(p.name) and p.is_file():
-                    p.unlink(missing_ok=True)
-            resumable = any(_CHUNK_FILE.fullmatch(p.name) for p in self.chunk_dir.iterdir()
-                            if not p.name.startswith("."))
+            resumable = self.chunk_dir.is_dir() and any(
+                _CHUNK_FILE.fullmatch(p.name) for p in self.chunk_dir.iterdir()
+                if not p.name.startswith("."))
             outputs = (old or {}).get("outputs")
             self.manifest = {
                 "format_version": FORMAT_VERSION,
@@ -490,7 +568,12 @@ class RunStore:
             }
             self.manifest["first_started_utc"] = (self.manifest["first_started_utc"]
                                                   or self.manifest["started_utc"])
+            # the manifest first: a directory the tool has written into always says so
             self.write_manifest()
+            self.chunk_dir.mkdir(exist_ok=True)
+            for p in self.chunk_dir.iterdir():  # left by a killed run: never complete
+                if p.name.startswith(".") and _CHUNK_FILE.fullmatch(p.name) and p.is_file():
+                    p.unlink(missing_ok=True)
         except BaseException:
             self.release()
             raise
@@ -529,7 +612,13 @@ class RunStore:
         self.manifest.setdefault("outputs", {})[name] = {} if rows is None else {"rows": rows}
 
     def finish(self, status: str, **fields: Any) -> None:
-        """Record the run's end (``complete``, ``interrupted`` or ``failed``) and unlock."""
+        """Record the run's end (``complete``, ``interrupted`` or ``failed``) and unlock.
+
+        Only the first call counts: an interrupt arriving after a run completed does not make
+        it ``interrupted``.
+        """
+        if self.manifest.get("status") != "running":
+            return
         self.manifest.update(status=status, finished_utc=utc_now(), **fields)
         try:
             self.write_manifest()
@@ -556,10 +645,15 @@ class RunStore:
         treated as missing, so its unit is recomputed; its name is added to :attr:`damaged`.
         """
         path = self._chunk_path(unit)
-        if not path.exists():
+        if not path.exists() and not path.is_symlink():
             return None
+        if path.is_dir() and not path.is_symlink():
+            raise StoreError(f"{path} is a directory where the work file of a unit belongs: "
+                             "remove it, or choose another --out")
         try:
-            raw = path.read_bytes()
+            if path.is_symlink():  # the tool never writes one: not its work
+                raise ValueError("a symbolic link")
+            raw = read_bounded(path, _CHUNK_LIMIT)
             with zipfile.ZipFile(io.BytesIO(raw)) as zf:
                 # numpy reads each array's bytes without reaching the end of the member,
                 # where zipfile would check its CRC: check every member's here
@@ -574,7 +668,8 @@ class RunStore:
             if damping.shape != shape or freq.shape != shape \
                     or damping.dtype != np.float64 or freq.dtype != np.float64:
                 raise ValueError("wrong shape")
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error):
+        except (OSError, ValueError, KeyError, EOFError, ReadError, zipfile.BadZipFile,
+                zlib.error):
             self.damaged.append(path.name)
             return None
         return UnitResult(unit, damping, freq, seconds)

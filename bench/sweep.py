@@ -213,6 +213,15 @@ def start_workers(jobs: int) -> None:
         Parallel(n_jobs=jobs)(delayed(os.getpid)() for _ in range(jobs))
 
 
+def stop_workers() -> None:
+    """Stop the pool of local workers, if one was started (their work is lost)."""
+    from joblib.externals.loky import reusable_executor
+
+    executor = getattr(reusable_executor, "_executor", None)  # the pool loky reuses
+    if executor is not None:
+        executor.shutdown(wait=True, kill_workers=True)
+
+
 def _pool_config():
     return parallel_config(backend="loky", initializer=_die_with_parent,
                            initargs=(os.getpid(),))
@@ -237,8 +246,8 @@ class LocalBackend:
         self.workers = max(1, min(jobs, cpus, units))
         self.note = None
         if jobs > cpus:
-            self.note = (f"--jobs {jobs} is more than the {cpus} CPUs available: using "
-                         f"{self.workers} worker process(es)")
+            self.note = (f"{jobs} worker processes asked for (run.jobs or --jobs), more than "
+                         f"the {cpus} CPUs available: using {self.workers}")
 
     def run(self, config: Config, units: list[WorkUnit],
             on_unit: Callable[[UnitResult], None]) -> None:
@@ -260,9 +269,7 @@ class LocalBackend:
             except KeyboardInterrupt:
                 # stop the worker pool before exiting so that its resource tracker has nothing
                 # left to report as leaked
-                from joblib.externals.loky import get_reusable_executor
-
-                get_reusable_executor().shutdown(wait=True, kill_workers=True)
+                stop_workers()
                 raise
 
     def close(self) -> None:

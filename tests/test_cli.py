@@ -164,8 +164,11 @@ def test_perf_quick_measures_against_the_plain_loop(tmp_path, monkeypatch):
 
     committed = {p.name: p.stat().st_mtime_ns for p in (ROOT / "results" / "perf").iterdir()}
     made = []
+    real = tempfile.mkdtemp
 
-    def mkdtemp(prefix=""):
+    def mkdtemp(suffix=None, prefix=None, dir=None):  # noqa: A002 (tempfile's own names)
+        if prefix != "mstd-bench-perf-":
+            return real(suffix, prefix, dir)
         made.append(prefix)
         return str(tmp_path)
 

@@ -411,13 +411,13 @@ def _cell(header, lines, row, column, value):
     (lambda h, ls: _cell(h, ls, 3, "rms_damping", "abc"),
      "run/summary.csv: row 4, column 'rms_damping': 'abc' is not a number"),
     (lambda h, ls: _cell(h, ls, 5, "failures", "1.5"),
-     "run/summary.csv: row 6, column failures: 1.5 is not an integer"),
+     "run/summary.csv: row 6, column 'failures': 1.5 is not a count"),
     (lambda h, ls: _cell(h, ls, 5, "failures", "21"),
      "run/summary.csv: row 6, column failures: 21 must be in 0..realisations"),
     (lambda h, ls: _cell(h, ls, 2, "se_mean_damping", "-0.001"),
      "run/summary.csv: row 3, column se_mean_damping: -0.001 is negative"),
     (lambda h, ls: [ls[0], *ls[1:], ls[7]],
-     "run/summary.csv: row 42 repeats the row snr_db=10 columns=80 method=mstd mode=1"),
+     "run/summary.csv: row 42 repeats the key (snr_db=10.0, columns=80, method=mstd, mode=1)"),
     (lambda h, ls: [",".join(c for c in h if c != "failures"),
                     *(",".join(v for c, v in zip(h, ln.split(","), strict=True)
                                if c != "failures") for ln in ls[1:])],
@@ -468,4 +468,4 @@ def test_unreadable_run_directories_exit_2(tmp_path):
     assert res.exit_code == 2 and "json/manifest.json is not valid JSON" in res.output
     (r / "manifest.json").write_text("[1, 2]")
     res = _gate(r, BASE)
-    assert res.exit_code == 2 and "manifest.json holds a JSON list, not an object" in res.output
+    assert res.exit_code == 2 and "manifest.json holds a JSON array, not an object" in res.output

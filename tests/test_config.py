@@ -122,7 +122,7 @@ def shown(bad: Bad):
 def test_missing_required_field():
     doc = study_doc()
     del doc["sweep"]["seed"]
-    with pytest.raises(ConfigError, match=r"sweep\.seed = None: missing"):
+    with pytest.raises(ConfigError, match=r"sweep\.seed: missing \(required\)"):
         parse_config(doc)
 
 

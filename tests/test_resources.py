@@ -48,7 +48,8 @@ def test_jobs_beyond_the_cpus_are_capped(tmp_path):
         res = invoke("run", cfg, "--out", out, "--quiet", *extra)
         assert res.exit_code == 0, res.output
         asked = 64 if extra else 1_000_000
-        assert f"--jobs {asked} is more than the {cpus} CPUs available" in res.output
+        assert f"{asked} worker processes asked for (run.jobs or --jobs), more than the " \
+            f"{cpus} CPUs available" in res.output
         import json
 
         assert json.loads((out / "manifest.json").read_text())["jobs"] <= cpus
@@ -252,7 +253,7 @@ def test_reading_a_config_is_bounded(tmp_path, kind):
         path.write_text("# " + "x" * 2**21 + "\n" + dumps(SMALL))
     res = invoke("run", path, "--out", tmp_path / "never")
     assert res.exit_code == 2, res.output
-    assert res.output.startswith("mstd-bench: error: <file> = ")
+    assert res.output.startswith(f"mstd-bench: error: {path}: ")
     assert not (tmp_path / "never").exists()
 
 
@@ -271,3 +272,84 @@ def test_identify_reads_a_record_with_a_byte_order_mark(tmp_path):
     res = invoke("identify", path, "--dt", "0.2", "--order", "2", "--format", "csv")
     assert res.exit_code == 0, res.output
     assert res.output.splitlines()[1].startswith("y,1,0.159")
+
+
+# ------------------------------------------------------------------ found by a hostile trial
+
+
+def test_an_option_the_parser_refuses_is_one_line_with_the_value():
+    for args, needle in ((["run", "smoke", "--jobs", "0"], "'--jobs'"),
+                         (["compare", "a", "b", "--alpha", "x"], "'--alpha'"),
+                         (["run", "smoke", "--nosuch"], "No such option: --nosuch")):
+        res = subprocess.run([sys.executable, "-m", "bench", *args], capture_output=True,
+                             text=True)
+        assert res.returncode == 2, res.stderr
+        assert res.stderr.startswith("mstd-bench: error: ") and res.stderr.count("\n") == 1
+        assert needle in res.stderr, res.stderr
+    assert "(given: '0')" in subprocess.run(
+        [sys.executable, "-m", "bench", "run", "smoke", "--jobs", "0"], capture_output=True,
+        text=True).stderr
+
+
+@pytest.mark.parametrize(("change", "field", "needle"), [
+    (lambda d: (d["sweep"].update(realisations=60_000_000, columns=[80]),
+                d["run"].update(chunk=1)), "run.chunk", "60,000,000 work units"),
+    (lambda d: (d["signal"].update(outputs=1500, inputs=1500), [m.update(
+        shape=[1.0] * 1500, participation=[1.0] * 1500) for m in d["signal"]["modes"]],
+        d["estimate"].update(methods=["era", "mstd"])), "signal.samples",
+     "one realisation's records"),
+    (lambda d: d.update(name="a" * 300), "name", "1 to 100 letters"),
+])
+def test_what_no_machine_holds_is_refused_at_once(change, field, needle):
+    doc = study_doc(columns=[80], snr_db=[10.0], realisations=3)
+    change(doc)
+    t0 = time.monotonic()
+    with pytest.raises(ConfigError) as info:
+        parse_config(doc)
+    assert info.value.field == field and needle in str(info.value), str(info.value)
+    assert time.monotonic() - t0 < 5.0  # by arithmetic, not after evaluating anything large
+
+
+def test_ctrl_c_once_the_work_is_done_neither_hangs_nor_lies(tmp_path):
+    doc = study_doc(columns=[60, 80, 100, 120], snr_db=[10.0, 5.0], realisations=60)
+    doc["run"] = {"jobs": 2, "chunk": 10}
+    cfg = write(tmp_path, doc)
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "bench", "run", str(cfg), "--out", str(out),
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if (out / "chunks").exists() and len(list((out / "chunks").glob("*.npz"))) == 24:
+            break
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGINT)  # while tables and figures are written, or after
+    _, err = proc.communicate(timeout=30)  # a hang fails here
+    assert proc.returncode in (0, 130), err
+    assert "Traceback" not in err and err.count("\n") <= 1, err
+    import json
+
+    status = json.loads((out / "manifest.json").read_text())["status"]
+    assert status == ("complete" if proc.returncode == 0 else status)
+    if status == "complete":
+        assert (out / "fig1.png").exists()
+
+
+def test_sigterm_during_the_imports_is_one_line(start_up):
+    proc = subprocess.Popen([sys.executable, "-m", "bench", "run", "smoke", "--out",
+                             "/nonexistent/never"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(2.0 * start_up)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode in (143, 2), err  # 2: it got to refuse the --out first
+    assert "Traceback" not in err and err.count("\n") == 1, err
+
+
+def test_perf_refuses_an_out_it_cannot_create_before_timing(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    res = invoke("perf", "--quick", "--out", blocker / "sub")
+    assert res.exit_code == 2 and "is not a directory" in res.output
+    assert "round" not in res.output

@@ -7,6 +7,7 @@ import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -293,3 +294,121 @@ def test_damaged_work_files_are_recomputed(copy):
     assert "3 stored work file(s)" in res.output and "recomputed" in res.output
     for n in TABLES:
         assert (out / n).read_bytes() == before[n], n
+
+
+# ------------------------------------------------------------------ found by a hostile trial
+
+
+def test_a_lock_file_that_is_a_symbolic_link_is_never_written_through(copy, tmp_path):
+    cfg, out = copy
+    victim = tmp_path / "victim.txt"
+    victim.write_text("mine")
+    (out / ".mstd-bench.lock").unlink()
+    (out / ".mstd-bench.lock").symlink_to(victim)
+    for args in (["plot", out], ["verify", out], ["run", cfg, "--out", out]):
+        res = invoke(*args)
+        assert res.exit_code == 2 and "is a symbolic link" in res.output, res.output
+    assert victim.read_text() == "mine"
+
+
+def _edit_manifest(out, change):
+    m = json.loads((out / "manifest.json").read_text())
+    change(m)
+    (out / "manifest.json").write_text(json.dumps(m))
+
+
+MANIFEST_DAMAGE = {
+    "no samples": (lambda m: m["config"]["signal"].pop("samples"),
+                   "config.signal.samples is missing"),
+    "samples as text": (lambda m: m["config"]["signal"].update(samples="200"),
+                        "config.signal.samples is a JSON string, expected a JSON integer"),
+    "no SNRs": (lambda m: m["config"]["sweep"].pop("snr_db"), "config.sweep.snr_db is missing"),
+    "version true": (lambda m: m.update(format_version=True), "format_version is a JSON boolean"),
+    "outputs a list": (lambda m: m.update(outputs=[]), "outputs is not an object"),
+    "an output a number": (lambda m: m["outputs"].update({"summary.csv": 40}),
+                           "outputs is not an object"),
+}
+
+
+@pytest.mark.parametrize("command", ["plot", "verify", "compare"])
+@pytest.mark.parametrize("damage", MANIFEST_DAMAGE)
+def test_a_manifest_missing_what_readers_use_is_one_message(copy, damage, command):
+    _, out = copy
+    change, needle = MANIFEST_DAMAGE[damage]
+    _edit_manifest(out, change)
+    res = invoke(*([command, out, out] if command == "compare" else [command, out]))
+    assert res.exit_code == 2 and needle in res.output, res.output
+    assert res.output.count("\n") == 1
+
+
+def _cell(path, row, col, value):
+    table = pd.read_csv(path).astype(object)
+    table.loc[row, col] = value
+    table.to_csv(path, index=False)
+
+
+def _duplicate(path):
+    table = pd.read_csv(path)
+    table.loc[1] = table.loc[0]
+    table.to_csv(path, index=False)
+
+
+@pytest.mark.parametrize(("name", "spoil", "needle"), [
+    ("summary.csv", lambda p: _cell(p, 0, "method", ""), "column 'method' is empty"),
+    ("differences.csv", lambda p: _cell(p, 0, "mode", ""), "column 'mode' is empty"),
+    ("summary.csv", lambda p: _cell(p, 0, "columns", 60.5), "60.5 is not a count"),
+    ("summary.csv", lambda p: _cell(p, 0, "realisations", 1e20), "1e+20 is not a count"),
+    ("summary.csv", _duplicate, "row 3 repeats the key (snr_db=10.0, columns=80, method=era"),
+])
+@pytest.mark.parametrize("command", ["plot", "verify", "compare"])
+def test_every_reader_refuses_a_bad_key_cell(copy, name, spoil, needle, command):
+    _, out = copy
+    spoil(out / name)
+    if command == "compare" and name != "summary.csv":
+        return  # compare reads the summary only
+    res = invoke(*([command, out, out] if command == "compare" else [command, out]))
+    assert res.exit_code == 2 and needle in res.output, res.output
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo", "elsewhere", "dangling"])
+def test_a_work_file_that_is_not_a_regular_file_of_ours_is_recomputed(copy, tmp_path, kind):
+    cfg, out = copy
+    before = {n: (out / n).read_bytes() for n in TABLES}
+    chunk = sorted((out / "chunks").glob("*.npz"))[0]
+    if kind == "elsewhere":
+        target = tmp_path / "elsewhere.npz"
+        target.write_bytes(chunk.read_bytes())
+    else:
+        target = {"device": Path("/dev/zero"), "dangling": tmp_path / "gone.npz",
+                  "fifo": tmp_path / "fifo"}[kind]
+        if kind == "fifo":
+            os.mkfifo(target)
+    chunk.unlink()
+    chunk.symlink_to(target)
+    res = invoke("run", cfg, "--out", out, "--quiet")
+    assert res.exit_code == 0, res.output
+    assert "1 stored work file(s)" in res.output and "recomputed" in res.output
+    assert chunk.is_file() and not chunk.is_symlink()
+    for n in TABLES:
+        assert (out / n).read_bytes() == before[n], n
+
+
+def test_a_directory_named_as_a_work_file_is_refused(copy):
+    cfg, out = copy
+    chunk = sorted((out / "chunks").glob("*.npz"))[0]
+    chunk.unlink()
+    chunk.mkdir()
+    (chunk / "mine.txt").write_text("mine")
+    res = invoke("run", cfg, "--out", out, "--quiet")
+    assert res.exit_code == 2 and f"{chunk} is a directory where the work file" in res.output
+    assert (chunk / "mine.txt").read_text() == "mine"
+
+
+def test_a_run_killed_before_its_manifest_can_be_rerun(tmp_path):
+    cfg = write(tmp_path, SMALL)
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / ".mstd-bench.lock").write_text("{}")
+    (out / "chunks").mkdir()  # what a run of an earlier version could leave
+    res = invoke("run", cfg, "--out", out, "--quiet")
+    assert res.exit_code == 0, res.output
