@@ -1,4 +1,6 @@
-"""The Note's claims C1–C4 (spec §8), judged on a run's tables with the intervals that decide them.
+"""The Note's claims C1–C4, judged on a run's tables with the intervals that decide them.
+
+See docs/science.md, "The Note's claims".
 
 Every part of a claim is judged *holds*, *fails* or *undecided* from 95 % intervals:
 

@@ -1,4 +1,4 @@
-"""Cramér–Rao lower bounds for the modal parameters of a sum of damped sinusoids (spec §9).
+"""Cramér–Rao lower bounds for the modal parameters of a sum of damped sinusoids (docs/science.md).
 
 SISO. Every mode contributes four unknowns: amplitude ``A``, phase ``phi`` (true value 0, unknown
 to the estimators), decay ``sigma = zeta w`` and damped frequency ``wd = w sqrt(1 - zeta^2)``.

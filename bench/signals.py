@@ -1,13 +1,13 @@
 """The Note's signal model and its noise: the only module that draws random numbers.
 
-Signal (spec §1)::
+Signal::
 
     y_k = sum_i A_i exp(-zeta_i w_i k dt) sin(sqrt(1 - zeta_i^2) w_i k dt),  k = 0 .. N-1
 
 with ``w_i`` in rad/s (``frequency_unit = "rad/s"``, the formula as printed) or
 ``w_i = 2 pi f_i`` (``frequency_unit = "Hz"``, the Note's labels). Sample 0 is ``t = 0``.
 
-Noise (spec §2): realisation ``k`` of a study with seed ``seed`` adds
+Noise: realisation ``k`` of a study with seed ``seed`` adds
 ``sigma * default_rng([seed, k]).standard_normal(N)``, the same standard-normal draw at every
 SNR and column count (common random numbers) and for every method (paired design), with
 ``sigma^2 = mean(y^2) / 10^(SNR/10)`` on the noise-free samples used.

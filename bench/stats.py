@@ -1,4 +1,4 @@
-"""Per-realisation arrays -> tidy summary, difference and trend tables (spec §7 and beyond).
+"""Per-realisation arrays -> tidy summary, difference and trend tables (docs/science.md).
 
 Failures (NaN: a mode without a partner pole) are counted and left out of every statistic of
 that (SNR, column count, method, mode).

@@ -1,4 +1,4 @@
-"""Eigensystem Realization Algorithm (Juang & Pappa), batched (spec §4)."""
+"""Eigensystem Realization Algorithm (Juang & Pappa), batched (docs/science.md, "ERA")."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Hankel matrices of sampled responses: the one place the convention lives.
 
-Convention (spec §3)
---------------------
+Convention
+----------
 For a record ``y_0 .. y_{N-1}`` and a column count ``c`` (the columns of ERA's ``H1``):
 
 * ``r = N - c`` rows;

@@ -1,4 +1,4 @@
-"""Block-Hankel ERA and MSTD for impulse responses with p outputs and q inputs (spec §5).
+"""Block-Hankel ERA and MSTD for impulse responses with p outputs and q inputs.
 
 Convention: ``Y`` has shape (..., N, p, q), ``Y[..., k, :, :]`` the p x q impulse-response
 matrix at sample k (sample 0 first). For a column count c (block columns of ERA's ``H1``) and

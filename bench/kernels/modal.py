@@ -1,7 +1,7 @@
 """From discrete poles to modal parameters, and pairing of estimated poles with true modes.
 
-Conventions (spec §6)
----------------------
+Conventions
+-----------
 * ``s = ln(z) / dt`` on the principal branch (rad/s).
 * A pole is *oscillatory* when ``Im z > 0`` strictly, i.e. ``0 < Im s < pi / dt``. A real
   eigenvalue (including a negative one, whose logarithm lies on the Nyquist line) is not.

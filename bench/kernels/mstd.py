@@ -1,4 +1,7 @@
-"""Modified sparse time-domain method (Tasker & Chopra, second method), batched (spec §5)."""
+"""Modified sparse time-domain method (Tasker & Chopra, second method), batched.
+
+See docs/science.md, "MSTD".
+"""
 
 from __future__ import annotations
 
