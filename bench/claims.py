@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from scipy import stats as _st
+from scipy.special import stdtrit
 
 HOLDS, FAILS, UNDECIDED, NOT_APPLICABLE = "holds", "fails", "undecided", "n/a"
 LEVEL = 0.95
@@ -74,7 +74,8 @@ def _sign_verdict(low: float, high: float, want_positive: bool) -> str:
 
 
 def _simultaneous(n: np.ndarray, m: int) -> np.ndarray:
-    return _st.t.ppf(1 - (1 - LEVEL) / (2 * m), np.maximum(np.asarray(n, float) - 1, 1))
+    # Student's t quantile (scipy.stats.t.ppf is this function, without importing the module)
+    return stdtrit(np.maximum(np.asarray(n, float) - 1, 1), 1 - (1 - LEVEL) / (2 * m))
 
 
 def _row(claim, part, snr, mode, verdict, statistic, estimate, low, high, rule):

@@ -14,7 +14,7 @@ from typing import Protocol
 
 import pandas as pd
 
-from . import claims, plotting, stats
+from . import claims, stats
 from .config import Config
 from .store import (
     CLAIMS,
@@ -188,12 +188,10 @@ def _work(store: RunStore, runner, units, reporter: Reporter) -> RunOutcome:
                                          config.signal.samples)
     for name, table in tables.items():
         store.write_table(name, table)
-    figures = []
-    for stem, fig in _figures(Run(store.root, store.manifest), tables[SUMMARY],
-                              tables[DIFFERENCES]):
-        for path in plotting.save(fig, store.root / stem, FORMATS):
-            store.record(path.name)
-            figures.append(path)
+    figures = _draw_all(store.root, _figures(Run(store.root, store.manifest), tables[SUMMARY],
+                                             tables[DIFFERENCES]), runner)
+    for path in figures:
+        store.record(path.name)
     summary = tables[SUMMARY]
     store.finish("complete", units=len(units), resumed_units=resumed, jobs=runner.workers,
                  backend=runner.name, failures=int(summary.failures.sum()))
@@ -208,8 +206,9 @@ def _work(store: RunStore, runner, units, reporter: Reporter) -> RunOutcome:
     )
 
 
-def _figures(run: Run, summary: pd.DataFrame, differences: pd.DataFrame, x: str = "columns"):
-    """(stem, figure) pairs rendered from a run's tables, against ``x``."""
+def _figures(run: Run, summary: pd.DataFrame, differences: pd.DataFrame,
+             x: str = "columns") -> list[tuple]:
+    """What a run's figures are: ``(stem, plot function name, table, keywords)`` per figure."""
     keys = tuple(run.key_columns())
     sig = run.config["signal"]
     mimo = sig.get("outputs", 1) * sig.get("inputs", 1) > 1
@@ -217,11 +216,30 @@ def _figures(run: Run, summary: pd.DataFrame, differences: pd.DataFrame, x: str 
               else "Hankel column count c (columns of $H_1$)")
     suffix = "" if x == "columns" else f"-vs-{x}"
     kw = dict(title=run.title(), x=x, keys=keys, xlabel=xlabel)
+    jobs = []
     if not differences.empty:
-        yield ("fig1" if x == "columns" else "differences" + suffix,
-               plotting.plot_differences(differences, **kw))
+        jobs.append(("fig1" if x == "columns" else "differences" + suffix, "plot_differences",
+                     differences, kw))
     if "efficiency_damping" in summary:
-        yield "efficiency" + suffix, plotting.plot_efficiency(summary, **kw)
+        jobs.append(("efficiency" + suffix, "plot_efficiency", summary, kw))
+    return jobs
+
+
+def draw(stem: Path, plot: str, table: pd.DataFrame, kw: dict) -> list[Path]:
+    """Build one figure from its table and write it in every format (a unit of work a worker
+    process can take: matplotlib is imported where the figure is drawn)."""
+    from . import plotting
+
+    return plotting.save(getattr(plotting, plot)(table, **kw), stem, FORMATS)
+
+
+def _draw_all(root: Path, jobs: list[tuple], runner=None) -> list[Path]:
+    """Every figure, on the run's worker processes when it has two or more (each figure in a
+    process of its own: drawing is the costliest step after the sweep), else here."""
+    tasks = [(root / stem, plot, table, kw) for stem, plot, table, kw in jobs]
+    if runner is not None and getattr(runner, "workers", 1) > 1 and len(tasks) > 1:
+        return [p for paths in runner.map(draw, tasks) for p in paths]
+    return [p for task in tasks for p in draw(*task)]
 
 
 def render(out: Path, command: str | None = None, x: str = "columns") -> list[Path]:
@@ -238,11 +256,9 @@ def render(out: Path, command: str | None = None, x: str = "columns") -> list[Pa
     if x not in allowed:
         raise StoreError(f"--x = {x!r}: must be one of this run's keys: {', '.join(allowed)}")
     summary, differences = run.table(SUMMARY), run.table(DIFFERENCES)
-    figures = list(_figures(run, summary, differences, x))
-    written = []
+    jobs = _figures(run, summary, differences, x)
     with locked(run, command):
-        for stem, fig in figures:
-            written += plotting.save(fig, run.root / stem, FORMATS)
+        written = _draw_all(run.root, jobs)
         update_outputs(run, {p.name: None for p in written})
     return written
 

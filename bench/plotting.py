@@ -49,6 +49,8 @@ def save(fig: Figure, stem: Path, formats: tuple[str, ...] = ("png", "pdf")) -> 
         atomic_write(path, lambda p, fmt=fmt: fig.savefig(
             p, format=fmt, dpi=150, metadata=_METADATA.get(fmt)))
         paths.append(path)
+        # the layout is solved by the first draw: the other formats keep it as it is
+        fig.set_layout_engine("none")
     return paths
 
 
@@ -189,7 +191,7 @@ def plot_efficiency(summary: pd.DataFrame, title: str | None = None, x: str = "c
         A row per mode (and combination of the other keys), a column per SNR; the band is
         ``(rms +- t(0.975, n - 1) se_rms) / crb``.
     """
-    from scipy import stats as _st
+    from scipy.special import stdtrit  # Student's t quantile
 
     others = _others(summary, x, keys)
     rows, note = _rows(summary, others)
@@ -205,7 +207,7 @@ def plot_efficiency(summary: pd.DataFrame, title: str | None = None, x: str = "c
                 sel = grp[(grp.snr_db == snr) & (grp.method == method)].sort_values(x)
                 n = (sel.realisations - sel.failures).to_numpy(float)
                 with np.errstate(invalid="ignore"):
-                    half = np.where(n >= 2, _st.t.ppf(0.975, np.maximum(n - 1, 1)), np.nan) \
+                    half = np.where(n >= 2, stdtrit(np.maximum(n - 1, 1), 0.975), np.nan) \
                         * sel.se_rms_damping.to_numpy() / sel.crb_damping.to_numpy()
                 eff = sel.efficiency_damping.to_numpy()
                 _line(ax, sel[x].to_numpy(), eff, eff - half, eff + half,

@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from scipy import stats as _st
+from scipy.special import stdtrit
 
 from .config import Config
 from .crb import crb
@@ -64,7 +64,8 @@ def _t(n: np.ndarray) -> np.ndarray:
     """Two-sided t critical value at LEVEL for ``n`` observations (NaN below 2)."""
     n = np.asarray(n, dtype=float)
     with np.errstate(invalid="ignore"):
-        return np.where(n >= 2, _st.t.ppf(0.5 + LEVEL / 2, np.maximum(n - 1, 1)), np.nan)
+        # Student's t quantile (what scipy.stats.t.ppf computes, without importing scipy.stats)
+        return np.where(n >= 2, stdtrit(np.maximum(n - 1, 1), 0.5 + LEVEL / 2), np.nan)
 
 
 def _nanstats(x: np.ndarray, truth: np.ndarray) -> dict[str, np.ndarray]:

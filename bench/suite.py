@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats as _st
+from scipy.special import stdtrit
 
 from .config import parse_config
 from .errors import UserError
@@ -108,7 +108,7 @@ def leaderboard(runs: Mapping[str, Path], methods: list[Method],
             speed, shared = _speed(timing, method)
             for r in summary[summary.method == method].itertuples():
                 n = r.realisations - r.failures
-                t = _st.t.ppf(0.975, n - 1) if n >= 2 else np.nan
+                t = stdtrit(n - 1, 0.975) if n >= 2 else np.nan
                 rows.append({
                     "scenario": scenario, "method": method,
                     "kind": kinds.get(method, "built-in" if method in BUILTIN else "external"),

@@ -272,6 +272,15 @@ class LocalBackend:
                 stop_workers()
                 raise
 
+    def map(self, fn: Callable, tasks: list[tuple]) -> list:
+        """``fn(*task)`` for every task, on the workers, in task order."""
+        if self.workers == 1 or len(tasks) <= 1:
+            return [fn(*task) for task in tasks]
+        start_workers(self.workers)
+        with _pool_config():
+            return Parallel(n_jobs=min(self.workers, len(tasks)), batch_size=1)(
+                delayed(fn)(*task) for task in tasks)
+
     def close(self) -> None:
         """Nothing to release: the pool is reused by later runs in this process."""
 
