@@ -188,9 +188,9 @@ def _workers_ignore_sigint():
     Ctrl-C goes to the whole process group: a worker caught in its start-up would print a
     traceback, and workers that stop on their own race the parent's shutdown. An ignored
     signal stays ignored across fork and exec, so workers started while SIGINT is ignored
-    leave Ctrl-C to the parent, which stops the pool. A Ctrl-C during the start-up itself
-    (a fraction of a second, once per process) is not seen: the run goes on, and the next
-    Ctrl-C stops it. (Blocking SIGINT instead would not help: loky's workers unblock it at
+    leave Ctrl-C to the parent, which stops the pool. A Ctrl-C while the workers are forked
+    (a few milliseconds, once per process) is not seen: the run goes on, and the next Ctrl-C
+    stops it. (Blocking SIGINT instead would not help: loky's workers unblock it at
     start-up, and numpy's BLAS threads in the parent would take and drop it.)
     """
     if threading.current_thread() is not threading.main_thread():
@@ -209,8 +209,13 @@ def start_workers(jobs: int) -> None:
     The workers ignore SIGINT (see :func:`_workers_ignore_sigint`) and exit when this process
     dies (see :func:`_die_with_parent`).
     """
-    with _workers_ignore_sigint(), _pool_config():
-        Parallel(n_jobs=jobs)(delayed(os.getpid)() for _ in range(jobs))
+    with _pool_config():
+        with _workers_ignore_sigint():
+            # the processes are spawned as the first tasks are dispatched, here: SIGINT is
+            # ignored only while they are forked, not while they import (which takes longer)
+            started = Parallel(n_jobs=jobs, return_as="generator")(
+                delayed(os.getpid)() for _ in range(jobs))
+        list(started)
 
 
 def stop_workers() -> None:
@@ -332,6 +337,10 @@ class DaskBackend:
             parallel = Parallel(n_jobs=-1, return_as="generator_unordered")
             for res in parallel(delayed(run_unit)(config, u) for u in units):
                 on_unit(res)
+
+    def map(self, fn: Callable, tasks: list[tuple]) -> list:
+        """``fn(*task)`` for every task, here (the figures of a run are drawn locally)."""
+        return [fn(*task) for task in tasks]
 
     def close(self) -> None:
         self.client.close()
