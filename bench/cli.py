@@ -396,8 +396,9 @@ def suite(
         progress = _Progress(f"suite {name}", quiet)
         try:
             with _signals_interrupt():
+                # the leaderboard is the suite's figure: `mstd-bench plot` draws a scenario's
                 run_study(config, root / name, force=force, command=command, reporter=progress,
-                          replace_finished=True)
+                          replace_finished=True, figures=False)
         except KeyboardInterrupt as exc:
             raise Stop(128 + getattr(exc, "signum", signal.SIGINT),
                        f"interrupted; finished scenarios and work are kept in {root}: re-run "

@@ -334,9 +334,10 @@ def studies(configs: dict[str, Config], log: Callable[[str], None],
     worker, one run each: the estimators beyond the Fig. 1 path and MIMO."""
     rows = []
     for name, cfg in configs.items():
-        if quick:
-            cfg = _variant(cfg, cfg.estimate.algorithm, realisations=min(cfg.sweep.realisations, 10),
-                           columns=cfg.sweep.columns[:: max(1, len(cfg.sweep.columns) // 3)])
+        if quick:  # the code path only: three column counts, a few realisations
+            cols = cfg.sweep.columns
+            cfg = _variant(cfg, cfg.estimate.algorithm, realisations=min(cfg.sweep.realisations, 4),
+                           columns=(cols[0], cols[len(cols) // 2], cols[-1]))
         times = {}
         for alg in ("svd", "fast"):
             log(f"study {name}: {alg} ...")

@@ -8,13 +8,11 @@ is made before anything is written.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
-import pandas as pd
-
-from . import claims, stats
 from .config import Config
 from .store import (
     CLAIMS,
@@ -32,6 +30,9 @@ from .store import (
     write_csv,
 )
 from .sweep import BackendError, DaskBackend, LocalBackend, UnitResult, assemble, check_memory, plan
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: Figures a run renders, by file stem, and the formats each is written in.
 FIGURES = ("fig1", "efficiency")
@@ -97,6 +98,13 @@ def make_backend(backend: str, jobs: int, scheduler: str | None, units: int):
     return LocalBackend(jobs, units)
 
 
+def _import_tables() -> None:
+    import importlib
+
+    for name in ("pandas", "bench.stats", "bench.claims"):
+        importlib.import_module(name)
+
+
 def run_study(
     config: Config,
     out: Path,
@@ -108,6 +116,7 @@ def run_study(
     backend: str = "loky",
     scheduler: str | None = None,
     replace_finished: bool = False,
+    figures: bool = True,
 ) -> RunOutcome:
     """Run (or resume) ``config`` into ``out`` and write tables, figures and manifest.
 
@@ -128,6 +137,8 @@ def run_study(
         ``loky`` (local processes) or ``dask`` with a scheduler address.
     replace_finished : bool
         Start afresh over a finished run of another study (see :meth:`RunStore.open`).
+    figures : bool
+        Draw the figures (``mstd-bench plot`` draws them later otherwise).
 
     Raises
     ------
@@ -137,6 +148,8 @@ def run_study(
         leave the manifest's status ``interrupted`` or ``failed`` and the finished units kept.
     """
     reporter = reporter or _Silent()
+    # pandas and scipy are needed only once the sweep is done: import them while it starts
+    threading.Thread(target=_import_tables, name="mstd-bench-imports", daemon=True).start()
     units = plan(config)
     runner = make_backend(backend, jobs or config.run.jobs, scheduler, len(units))
     try:
@@ -147,7 +160,7 @@ def run_study(
         store.open(force=force, command=command, replace_finished=replace_finished,
                    outputs=OUTPUTS)
         try:
-            return _work(store, runner, units, reporter)
+            return _work(store, runner, units, reporter, figures)
         except KeyboardInterrupt as exc:
             store.finish("interrupted", error=str(exc) or "interrupted (Ctrl-C)")
             raise
@@ -158,7 +171,7 @@ def run_study(
         runner.close()
 
 
-def _work(store: RunStore, runner, units, reporter: Reporter) -> RunOutcome:
+def _work(store: RunStore, runner, units, reporter: Reporter, draw_figures: bool) -> RunOutcome:
     config = store.config
     shape = (len(config.estimate.methods), len(config.sweep.snr_db))
     tail = (len(config.signal.modes),)
@@ -178,6 +191,9 @@ def _work(store: RunStore, runner, units, reporter: Reporter) -> RunOutcome:
         results.append(res)
         reporter.advance(1)
 
+    # the table and claim modules (pandas, scipy) were imported meanwhile (see run_study)
+    from . import claims, stats
+
     runner.run(config, todo, finished)
     found = stats.study_tables(config, [assemble(config, results, p)
                                         for p in range(config.n_points)])
@@ -189,7 +205,7 @@ def _work(store: RunStore, runner, units, reporter: Reporter) -> RunOutcome:
     for name, table in tables.items():
         store.write_table(name, table)
     figures = _draw_all(store.root, _figures(Run(store.root, store.manifest), tables[SUMMARY],
-                                             tables[DIFFERENCES]), runner)
+                                             tables[DIFFERENCES]), runner) if draw_figures else []
     for path in figures:
         store.record(path.name)
     summary = tables[SUMMARY]
@@ -278,6 +294,8 @@ def verify(out: Path, ratio: float = 0.5,
         When ``out`` is not a finished, intact run directory, or its study does not compare
         ERA with MSTD.
     """
+    from . import claims
+
     run = read_run(out)
     est = run.config.get("estimate", {})
     methods, reference = est.get("methods", []), est.get("reference")

@@ -40,15 +40,17 @@ import zlib
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from .config import FORMAT_VERSION, Config
 from .errors import UserError
 from .files import ReadError, atomic_text, atomic_write, creatable, read_bounded
 from .sweep import UnitResult, WorkUnit
+
+if TYPE_CHECKING:  # pandas is imported where a table is read or written, not by every command
+    import pandas as pd
 
 MANIFEST = "manifest.json"
 SUMMARY = "summary.csv"
@@ -302,6 +304,8 @@ _COUNT_COLUMNS = ("columns", "mode", "realisations", "failures", "paired", "reco
 
 
 def _parse_table(path: Path, name: str, axes: tuple[str, ...] = ()) -> pd.DataFrame:
+    import pandas as pd
+
     try:
         raw = read_bounded(path, _TABLE_LIMIT)
     except ReadError as exc:

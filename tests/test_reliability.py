@@ -121,7 +121,7 @@ def test_garbage_files_never_traceback(tmp_path, text):
 
 # ------------------------------------------------------------------ interruption and resume
 
-SLOW = study_doc(columns=list(range(60, 141, 4)), snr_db=[10.0, 5.0], realisations=300)
+SLOW = study_doc(columns=list(range(60, 141, 4)), snr_db=[10.0, 5.0], realisations=120)
 SLOW["run"] = {"jobs": 2, "chunk": 3}
 TABLES = ["summary.csv", "differences.csv", "trends.csv", "claims.csv"]
 
