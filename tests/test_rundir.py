@@ -192,7 +192,9 @@ def test_a_failed_run_says_so_and_resumes(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(pipeline.stats, "trends_table", boom)
+    import bench.stats
+
+    monkeypatch.setattr(bench.stats, "trends_table", boom)
     with pytest.raises(RuntimeError):
         pipeline.run_study(cfg, out, command="test")
     manifest = json.loads((out / "manifest.json").read_text())
