@@ -1,55 +1,315 @@
-"""Public API: modal parameters of one response or a batch, by ERA or MSTD."""
+"""Public API: modal parameters of measured responses, one record or a batch.
+
+:func:`identify` takes impulse or free-decay responses as arrays and returns an
+:class:`Identification`; :mod:`bench.identification` holds the numerics.
+"""
 
 from __future__ import annotations
 
+import numbers
+import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import ESTIMATORS, continuous_poles, frequency_damping, sorted_by_frequency
-from .kernels.hankel import check_columns
+from . import identification as _engine
+
+
+class IdentifyWarning(UserWarning):
+    """Something in a record the user should know about (an offset, too few singular values
+    above the rounding floor, bootstrap records that missed a mode)."""
+
+
+#: Smallest and largest sampling interval accepted (s): beyond, 1 / dt or pi / dt overflow or
+#: the frequencies lose their meaning in double precision.
+DT_RANGE = (1e-12, 1e12)
 
 
 @dataclass(frozen=True)
 class Identification:
-    """Result of :func:`identify`.
+    """Result of :func:`identify` for one record or a batch (leading shape ``batch``).
+
+    Per mode, in ascending frequency (``M`` slots: ``order // 2``, or the physical modes of a
+    stabilisation diagram; NaN where a slot is empty):
 
     Attributes
     ----------
-    frequency_hz : ndarray, shape (order // 2,) or (R, order // 2)
-        Natural frequencies ``|s| / (2 pi)`` (Hz) of the oscillatory poles (``Im z > 0``), in
-        ascending order; NaN where fewer oscillatory poles were found.
-    damping : ndarray, same shape
-        Damping ratios ``-Re(s) / |s|`` (dimensionless), matching ``frequency_hz``.
-    poles : ndarray, complex, same shape
-        Continuous poles ``s = ln(z) / dt`` (rad/s), matching ``frequency_hz``.
-    singular_values : ndarray, shape (k,) or (R, k)
-        Singular values of the matrix the method decomposes (``H1`` for ERA, ``H`` for MSTD),
-        descending, in the units of ``y``: their drop after ``order`` supports the order.
+    frequency_hz : ndarray, shape (*batch, M)
+        Natural frequencies ``|s| / (2 pi)`` (Hz).
+    damping : ndarray, shape (*batch, M)
+        Damping ratios ``-Re(s) / |s|``.
+    poles : ndarray, complex, shape (*batch, M)
+        Continuous poles ``s = ln(z) / dt`` (rad/s), upper half plane.
+    singular_values : ndarray, shape (*batch, k)
+        Singular values of the decomposed Hankel matrix (``H1`` for ERA, ``H`` for MSTD),
+        descending, units of ``y``; their drop after the order-th supports the order. From the
+        Gram matrix for ERA and MSTD, so values below about ``1e-7`` of the largest are
+        rounding.
+    shapes : ndarray, complex, shape (*batch, M, p)
+        Mode shapes over the ``p`` channels: unit norm, largest entry real and positive
+        (one channel: 1).
+    residues : ndarray, complex, shape (*batch, M, p)
+        Complex amplitudes ``c`` of ``y_o[k] = Im(c_o exp(s k dt))`` (units of ``y``): the
+        mode is ``|c_o| exp(Re(s) t) sin(Im(s) t + arg c_o)`` in channel ``o``.
+    mpc : ndarray, shape (*batch, M)
+        Modal phase collinearity of each shape (1: a real, normal mode; 0: circular).
+    mac : ndarray, shape (*batch, M, M)
+        Modal assurance criterion between the identified modes.
+    energy : ndarray, shape (*batch, M)
+        Each mode's fitted signal energy over the noise variance, summed over channels
+        (:func:`bench.identification.mode_energy`): tens or less for a pole fitted to noise.
+    noise_sigma : ndarray, shape (*batch, p)
+        Noise standard deviation per channel, from the residual of the least-squares fit of
+        all the poles of the order (units of ``y``).
+    order : int or ndarray of int
+        The order the modes come from (per record with a stabilisation diagram).
+    columns : int
+        Column count ``c`` of ``H1``.
+    uncertainty : dict of ndarray or None
+        With ``uncertainty=R``, per mode (shape (*batch, M)): ``frequency_std``,
+        ``frequency_bias``, ``frequency_ci_low``, ``frequency_ci_high``, ``frequency_crb``, the
+        same for ``damping``, and ``failures`` (bootstrap records that missed the mode).
+    records : tuple of bench.identification.RecordResult
+        Each record's full result (C order over ``batch``), with its stabilisation diagram.
     """
 
     frequency_hz: np.ndarray
     damping: np.ndarray
     poles: np.ndarray
     singular_values: np.ndarray
+    shapes: np.ndarray
+    residues: np.ndarray
+    mpc: np.ndarray
+    mac: np.ndarray
+    energy: np.ndarray
+    noise_sigma: np.ndarray
+    order: int | np.ndarray
+    columns: int
+    uncertainty: dict | None
+    records: tuple
+    channel_names: tuple[str, ...] = ()
+    batch_shape: tuple[int, ...] = ()
+
+    def to_frame(self):
+        """The modes as a tidy :class:`pandas.DataFrame`, one row per (record, mode, channel).
+
+        Columns: ``record`` (flat index, only for a batch), ``mode`` (1-based), ``channel``,
+        ``order``, ``frequency_hz``, ``damping``, ``energy``, ``amplitude`` and ``phase_deg``
+        (of the channel's damped sine, ``residues``), with several channels ``shape_re``,
+        ``shape_im``, ``shape_abs``, ``shape_phase_deg`` and ``mpc``; with a stabilisation
+        diagram ``frequency_mean``, ``frequency_spread``, ``damping_mean``, ``damping_spread``
+        (over the stable orders), ``orders_stable`` and ``first_order``; with uncertainty the
+        keys of :attr:`uncertainty` (``failures`` as ``bootstrap_failures``).
+        """
+        import pandas as pd
+
+        rows = []
+        for k, rec in enumerate(self.records):
+            rows += _record_rows(rec, self.channel_names, k if self.batch_shape else None)
+        return pd.DataFrame(rows)
+
+    def stabilisation_frame(self):
+        """Every oscillatory pole of every order of the stabilisation diagrams, as a tidy
+        :class:`pandas.DataFrame`: ``record`` (for a batch), ``order``, ``frequency_hz``,
+        ``damping``, ``stability`` (new, frequency, damping, shape or stable against the
+        previous order) and ``mode`` (the physical mode it belongs to, 0 for none)."""
+        import pandas as pd
+
+        frames = []
+        for k, rec in enumerate(self.records):
+            st = rec.stabilisation
+            if st is None:
+                continue
+            df = pd.DataFrame({"order": st.order, "frequency_hz": st.frequency_hz,
+                               "damping": st.damping, "stability": st.stability,
+                               "mode": st.mode})
+            if self.batch_shape:
+                df.insert(0, "record", k)
+            frames.append(df)
+        if not frames:
+            raise ValueError("no stabilisation diagram: pass orders= to identify")
+        return pd.concat(frames, ignore_index=True)
 
 
-def identify(y, *, dt: float, order: int, columns: int, method: str = "mstd") -> Identification:
+def _record_rows(rec, names, record) -> list[dict]:
+    rows = []
+    p = rec.shapes.shape[1]
+    for m in range(len(rec.poles)):
+        for o in range(p):
+            row = {} if record is None else {"record": record}
+            row.update(mode=m + 1, channel=names[o], order=rec.order,
+                       frequency_hz=float(rec.frequency_hz[m]), damping=float(rec.damping[m]),
+                       energy=float(rec.energy[m]), amplitude=float(abs(rec.residues[m, o])),
+                       phase_deg=float(np.degrees(np.angle(rec.residues[m, o])))
+                       if np.isfinite(rec.residues[m, o]) else np.nan)
+            if p > 1:
+                phi = rec.shapes[m, o]
+                row.update(shape_re=float(phi.real), shape_im=float(phi.imag),
+                           shape_abs=float(abs(phi)),
+                           shape_phase_deg=float(np.degrees(np.angle(phi)))
+                           if np.isfinite(phi) else np.nan, mpc=float(rec.mpc[m]))
+            if rec.cluster is not None:
+                row.update({k: v[m].item() for k, v in rec.cluster.items()})
+            if rec.uncertainty is not None:
+                u = rec.uncertainty
+                for q in ("frequency", "damping"):
+                    row.update({f"{q}_std": float(u[f"{q}_std"][m]),
+                                f"{q}_bias": float(u[f"{q}_bias"][m]),
+                                f"{q}_ci_low": float(u[f"{q}_low"][m]),
+                                f"{q}_ci_high": float(u[f"{q}_high"][m]),
+                                f"{q}_crb": float(u[f"{q}_crb"][m])})
+                row["bootstrap_failures"] = int(u["failures"][m])
+            rows.append(row)
+    return rows
+
+
+# ------------------------------------------------------------------ validation
+
+
+def _integer(name: str, value, *, low: int | None = None, optional: bool = False):
+    if value is None and optional:
+        return None
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name}={value!r}: must be an integer")
+    value = int(value)
+    if low is not None and value < low:
+        raise ValueError(f"{name}={value}: must be >= {low}")
+    return value
+
+
+def _real(name: str, value, low: float | None = None, high: float | None = None,
+          open_low: bool = True) -> float:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name}={value!r}: must be a real number")
+    v = float(value)
+    bad = not np.isfinite(v) or (low is not None and (v <= low if open_low else v < low)) \
+        or (high is not None and v > high)
+    if bad:
+        rng = ("(" if open_low else "[") + f"{low:g}, {high:g}]" if high is not None \
+            else f"> {low:g}"
+        raise ValueError(f"{name}={value!r}: must be a finite number in {rng}")
+    return v
+
+
+def _order(name: str, value) -> int:
+    n = _integer(name, value)
+    if n < 2 or n % 2:
+        raise ValueError(f"{name}={value!r}: must be an even integer >= 2")
+    return n
+
+
+def check_orders(orders) -> tuple[int, ...]:
+    """The orders of a stabilisation diagram: even integers >= 2, at least two, increasing."""
+    if isinstance(orders, str | bytes) or not isinstance(orders, Sequence | range | np.ndarray):
+        raise ValueError(f"orders={orders!r}: must be a sequence of even integers, e.g. "
+                         "range(2, 42, 2)")
+    out = tuple(_order("orders[...]", o) for o in orders)
+    if len(out) < 2:
+        raise ValueError(f"orders={orders!r}: a stabilisation diagram needs at least 2 orders")
+    if any(b <= a for a, b in zip(out, out[1:], strict=False)):
+        raise ValueError(f"orders={orders!r}: must be strictly increasing")
+    return out
+
+
+def _array(y) -> np.ndarray:
+    """``y`` as a real float array; ValueError for anything else (scipy's convention for
+    argument errors), naming what is wrong."""
+    if np.ma.isMaskedArray(y):
+        masked = int(np.ma.getmaskarray(y).sum())
+        if masked:
+            raise ValueError(f"y is a masked array with {masked} masked sample(s): identification "
+                             "needs every sample of a uniformly sampled record; fill them or "
+                             "cut the record")
+        y = np.ma.getdata(y)
+    if isinstance(y, dict | set | str | bytes):
+        raise ValueError(f"y is a {type(y).__name__}: must be an array of real numbers")
+    try:
+        arr = np.asarray(y)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"y cannot be read as an array of numbers ({exc})") from None
+    if arr.dtype.kind == "c":
+        raise ValueError("y is complex: identify takes real responses (pass y.real, or the "
+                         "real and imaginary parts as two channels)")
+    if arr.dtype.kind == "O":
+        if not all(isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
+                   for v in arr.flat):
+            raise ValueError("y holds objects that are not real numbers")
+        arr = arr.astype(float)
+    if arr.dtype.kind not in "iuf":
+        raise ValueError(f"y has dtype {arr.dtype}: must hold real numbers")
+    if arr.ndim == 0:
+        raise ValueError("y is a scalar: must be an array with a time axis")
+    arr = np.asarray(arr, dtype=float)
+    if not np.isfinite(arr).all():
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise ValueError(f"y contains NaN or infinity (first at index {tuple(int(i) for i in bad)})")
+    return arr
+
+
+def identify(y, *, dt: float, order: int | None = None, columns: int | None = None,
+             method: str = "mstd", axis: int = -1, channel_axis: int | None = None,
+             orders: Sequence[int] | None = None, tol_frequency: float = _engine.TOL_FREQUENCY,
+             tol_damping: float = _engine.TOL_DAMPING, min_mac: float = _engine.MIN_MAC,
+             min_stable: int | None = None, uncertainty: int = 0, seed: int = 0,
+             confidence: float = 0.95, detrend: str = "none",
+             channel_names: Sequence[str] | None = None,
+             progress: Callable[[str, int, int], None] | None = None) -> Identification:
     """Identify modal parameters of sampled impulse or free-decay responses.
+
+    Each record (every 1-D slice along ``axis``, or with ``channel_axis`` every slice along both
+    axes) is identified on its own; several channels of one record are identified jointly as a
+    single-input, multi-output system (shared poles, one mode shape per mode).
 
     Parameters
     ----------
-    y : array_like, shape (N,) or (R, N)
-        The response (any units), sample 0 first; a 2-D array is R independent records.
+    y : array_like of real numbers
+        The responses (any units), sample 0 first along ``axis``. A masked array must have no
+        masked sample; complex input, NaN and infinity are refused.
     dt : float
-        Sampling interval (s).
-    order : int
-        Model order, even: twice the number of modes sought.
-    columns : int
-        Column count ``c`` of ERA's ``H1``; ``H`` is ``(N - c) x (c + 1)`` with
-        ``H[i, j] = y[i + j]`` (see :mod:`bench.kernels.hankel`).
-    method : {"era", "mstd", "ls", "kung", "tls-esprit", "mstd-iter"}
-        See :mod:`bench.kernels.family` for the estimators beyond ERA and MSTD.
+        Sampling interval (s), in ``[1e-12, 1e12]``.
+    order : int, optional
+        Model order, even: twice the number of modes sought (default 4; with ``orders``, the
+        lowest order of the diagram holding every physical mode).
+    columns : int, optional
+        Column count ``c`` of ERA's ``H1``; ``H`` is ``(N - c) x (c + 1)`` per channel with
+        ``H[i, j] = y[i + j]`` (:mod:`bench.kernels.hankel`). Default
+        ``min(N // 2, max(800, 20 * order), 4000)`` (:func:`bench.identification.default_columns`,
+        ``order`` the largest order asked for); at most 4000.
+    method : {"mstd", "era", "ls", "kung", "tls-esprit", "mstd-iter"}
+        ERA and MSTD use the fast Gram-matrix path for any record length and identify several
+        channels jointly; the others (:mod:`bench.kernels.family`) take one channel.
+    axis : int
+        The time axis.
+    channel_axis : int, optional
+        The axis of the channels of one record (sensors measured together). None: every slice
+        along ``axis`` is a separate single-channel record.
+    orders : sequence of int, optional
+        A stabilisation diagram: identify at every order (even, increasing, from one
+        decomposition), classify each pole against the previous order and cluster the stable
+        ones into physical modes; the modes reported are those (see the README).
+    tol_frequency, tol_damping : float
+        Stability tolerances, relative to the previous order's pole (1 % and 5 %).
+    min_mac : float
+        Smallest MAC of a stable pole's shape with the previous order's (several channels).
+    min_stable : int, optional
+        Orders a physical mode must be stable in (default: a third of the orders, at least 3).
+    uncertainty : int
+        Parametric bootstrap records (0: none; e.g. 200): the identified model with the noise
+        level of its residual is simulated with the project's (seed, k) noise and re-identified
+        with the same settings; each mode gets a standard deviation, a bias and an interval,
+        with the Cramér–Rao bound at the identified parameters.
+    seed : int
+        Seed of the bootstrap noise (realisation k draws ``default_rng([seed, k])``).
+    confidence : float
+        Confidence level of the bootstrap interval, in (0, 1).
+    detrend : {"none", "mean", "linear"}
+        Remove each channel's mean or least-squares line first (also from every bootstrap
+        record).
+    channel_names : sequence of str, optional
+        Names of the channels (default ``ch1``, ``ch2``, ...), used by :meth:`to_frame`.
+    progress : callable, optional
+        ``progress(stage, done, total)``, called as long stages (the bootstrap) advance.
 
     Returns
     -------
@@ -60,6 +320,12 @@ def identify(y, *, dt: float, order: int, columns: int, method: str = "mstd") ->
     ValueError
         On a bad argument, naming it and its value.
 
+    Warns
+    -----
+    IdentifyWarning
+        A constant offset left in a record, fewer singular values above the rounding floor than
+        the order, bootstrap records that missed a mode.
+
     Examples
     --------
     >>> import numpy as np, bench
@@ -68,26 +334,144 @@ def identify(y, *, dt: float, order: int, columns: int, method: str = "mstd") ->
     >>> r = bench.identify(y, dt=0.2, order=2, columns=100, method="era")
     >>> print(f"{r.frequency_hz[0]:.6f} Hz, damping {r.damping[0]:.6f}")
     0.159155 Hz, damping 0.020000
+
+    Three sensors, the channels along the last axis, with a bootstrap:
+
+    >>> shape = np.array([1.0, 0.5, -0.8])
+    >>> rng = np.random.default_rng(1)
+    >>> y3 = y[:, None] * shape + 0.01 * rng.standard_normal((200, 3))
+    >>> r = bench.identify(y3, dt=0.2, order=2, axis=0, channel_axis=1, uncertainty=50)
+    >>> print(np.round(r.shapes[0].real / r.shapes[0, 0].real, 2))
+    [ 1.   0.5 -0.8]
+    >>> f = r.to_frame()
+    >>> print(f.columns[:4].tolist(), len(f))
+    ['mode', 'channel', 'order', 'frequency_hz'] 3
+    >>> bool(r.uncertainty["damping_ci_low"][0] < 0.02 < r.uncertainty["damping_ci_high"][0])
+    True
     """
-    if method not in ESTIMATORS:
+    from .kernels import ESTIMATORS
+    from .kernels.hankel import check_columns
+
+    if not isinstance(method, str) or method not in ESTIMATORS:
         raise ValueError(f"method={method!r}: must be one of {', '.join(ESTIMATORS)}")
-    if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 2 or order % 2:
-        raise ValueError(f"order={order!r}: must be an even integer >= 2")
-    if not (isinstance(dt, int | float | np.floating) and np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt={dt!r}: must be a finite number > 0 (seconds)")
-    arr = np.asarray(y, dtype=float)
-    if arr.ndim not in (1, 2):
-        raise ValueError(f"y has shape {arr.shape}: must be (N,) or (R, N)")
-    if not np.isfinite(arr).all():
-        raise ValueError("y contains NaN or infinity")
-    if isinstance(columns, bool) or not isinstance(columns, int | np.integer):
-        raise ValueError(f"columns={columns!r}: must be an integer")
-    check_columns(arr.shape[-1], int(columns), int(order))
-    batch = arr[None] if arr.ndim == 1 else arr
-    est = ESTIMATORS[method](batch, int(columns), int(order))
-    s = sorted_by_frequency(continuous_poles(est.poles, dt), order // 2)
-    f, d = frequency_damping(s)
-    sv = est.singular_values
-    if arr.ndim == 1:
-        f, d, s, sv = f[0], d[0], s[0], sv[0]
-    return Identification(frequency_hz=f, damping=d, poles=s, singular_values=sv)
+    dt = _real("dt", dt, *DT_RANGE, open_low=False)
+    if orders is not None:
+        orders = check_orders(orders)
+    if order is not None:
+        order = _order("order", order)
+        if orders is not None and order not in orders:
+            raise ValueError(f"order={order}: must be one of the orders of the diagram "
+                             f"({', '.join(map(str, orders))})")
+    elif orders is None:
+        order = 4
+    top = max(orders) if orders else order
+    tol_frequency = _real("tol_frequency", tol_frequency, 0.0, 1.0)
+    tol_damping = _real("tol_damping", tol_damping, 0.0, 10.0)
+    min_mac = _real("min_mac", min_mac, 0.0, 1.0)
+    min_stable = _integer("min_stable", min_stable, low=1, optional=True)
+    uncertainty = _integer("uncertainty", uncertainty, low=0)
+    if uncertainty == 1:
+        raise ValueError("uncertainty=1: a bootstrap needs at least 2 records (e.g. 200)")
+    seed = _integer("seed", seed, low=0)
+    confidence = _real("confidence", confidence, 0.0, 1.0)
+    if confidence >= 1.0:
+        raise ValueError(f"confidence={confidence!r}: must be below 1")
+    if detrend not in ("none", "mean", "linear"):
+        raise ValueError(f"detrend={detrend!r}: must be 'none', 'mean' or 'linear'")
+    arr = _array(y)
+    ndim = arr.ndim
+    axis = _axis("axis", axis, ndim)
+    if channel_axis is not None:
+        channel_axis = _axis("channel_axis", channel_axis, ndim)
+        if channel_axis == axis:
+            raise ValueError(f"channel_axis={channel_axis}: must differ from axis={axis}")
+        arr = np.moveaxis(arr, (axis, channel_axis), (-2, -1))
+    else:
+        arr = np.moveaxis(arr, axis, -1)[..., None]
+    batch, (n_samp, p) = arr.shape[:-2], arr.shape[-2:]
+    if p == 0 or n_samp == 0 or 0 in batch:
+        raise ValueError(f"y has shape {np.shape(y)}: no samples, channels or records")
+    if p > 1 and method not in _engine.JOINT_METHODS:
+        raise ValueError(f"method={method!r} takes one channel; several channels are "
+                         f"identified jointly by {' or '.join(_engine.JOINT_METHODS)}")
+    if columns is None:
+        columns = _engine.default_columns(n_samp, top)
+    else:
+        columns = _integer("columns", columns)
+        if columns > _engine.MAX_COLUMNS:
+            raise ValueError(f"columns={columns}: at most {_engine.MAX_COLUMNS} (the Gram "
+                             "matrix is (c + 1) x (c + 1)); decimate an oversampled record")
+    check_columns(n_samp, columns, top, p, 1)
+    if method not in _engine.JOINT_METHODS and (n_samp - columns) * (columns + 1) > 2**25:
+        raise ValueError(f"method={method!r} takes a full SVD of the {n_samp - columns} x "
+                         f"{columns + 1} Hankel matrix, more than 2^25 entries: use 'era' or "
+                         "'mstd', fewer columns, or a shorter record")
+    if channel_names is None:
+        names = tuple(f"ch{k + 1}" for k in range(p))
+    else:
+        names = tuple(str(n) for n in channel_names)
+        if len(names) != p:
+            raise ValueError(f"channel_names has {len(names)} names for {p} channels")
+    settings = _engine.Settings(
+        method=method, columns=columns, order=order, orders=orders,
+        tol_frequency=tol_frequency, tol_damping=tol_damping, min_mac=min_mac,
+        min_stable=min_stable, uncertainty=uncertainty, seed=seed, confidence=confidence,
+        detrend=detrend)
+    flat = arr.reshape(-1, n_samp, p)
+    records = []
+    for k in range(len(flat)):
+        rec = _engine.identify_record(flat[k], dt, settings, progress)
+        for note in rec.warnings:
+            where = f"record {k}: " if batch else ""
+            warnings.warn(where + note, IdentifyWarning, stacklevel=2)
+        records.append(rec)
+    return _collect(records, batch, names, columns)
+
+
+def _axis(name: str, value, ndim: int) -> int:
+    value = _integer(name, value)
+    if not -ndim <= value < ndim:
+        raise ValueError(f"{name}={value}: y has {ndim} dimension(s)")
+    return value % ndim
+
+
+def _collect(records, batch, names, columns) -> Identification:
+    """Stack per-record results into batch-shaped arrays (NaN-padded to the most modes)."""
+    m_max = max(len(r.poles) for r in records)
+    p = len(names)
+
+    def pad(get, shape, fill, dtype):
+        out = np.full((len(records), *shape), fill, dtype=dtype)
+        for k, r in enumerate(records):
+            v = get(r)
+            out[(k, *tuple(slice(0, s) for s in v.shape))] = v
+        return out.reshape(*batch, *shape)
+
+    nan_c = np.nan + 0j
+    sv_len = max(len(r.singular_values) for r in records)
+    unc = None
+    if records[0].uncertainty is not None or any(r.uncertainty for r in records):
+        keys = [k for k in next(r.uncertainty for r in records if r.uncertainty)
+                if k not in ("replicates", "seed", "confidence")]
+        unc = {}
+        for k in keys:
+            out_key = {"frequency_low": "frequency_ci_low", "frequency_high": "frequency_ci_high",
+                       "damping_low": "damping_ci_low", "damping_high": "damping_ci_high"
+                       }.get(k, k)
+            unc[out_key] = pad(lambda r, k=k: r.uncertainty[k] if r.uncertainty
+                               else np.full(0, np.nan), (m_max,), np.nan, float)
+    orders = np.array([r.order for r in records]).reshape(batch)
+    return Identification(
+        frequency_hz=pad(lambda r: r.frequency_hz, (m_max,), np.nan, float),
+        damping=pad(lambda r: r.damping, (m_max,), np.nan, float),
+        poles=pad(lambda r: r.poles, (m_max,), nan_c, complex),
+        singular_values=pad(lambda r: r.singular_values, (sv_len,), np.nan, float),
+        shapes=pad(lambda r: r.shapes, (m_max, p), nan_c, complex),
+        residues=pad(lambda r: r.residues, (m_max, p), nan_c, complex),
+        mpc=pad(lambda r: r.mpc, (m_max,), np.nan, float),
+        mac=pad(lambda r: r.mac, (m_max, m_max), np.nan, float),
+        energy=pad(lambda r: r.energy, (m_max,), np.nan, float),
+        noise_sigma=pad(lambda r: r.noise_sigma, (p,), np.nan, float),
+        order=int(orders) if not batch else orders,
+        columns=columns, uncertainty=unc, records=tuple(records), channel_names=names,
+        batch_shape=tuple(batch))

@@ -1,8 +1,16 @@
+"""bench.identify: the Python API (arguments, batching, results, its docstring example)."""
+
+import doctest
+import warnings
+
 import numpy as np
 import pytest
 from conftest import note_signal
 
 import bench
+import bench.api
+from bench.api import IdentifyWarning
+from bench.signals import Mode, SignalModel
 
 
 @pytest.mark.parametrize("method", ["era", "mstd"])
@@ -12,42 +20,181 @@ def test_identify_noise_free(method):
     np.testing.assert_allclose(r.frequency_hz, sig.frequency_hz, rtol=1e-9)  # ascending
     np.testing.assert_allclose(r.damping, sig.damping, rtol=1e-9)
     np.testing.assert_allclose(r.poles, sig.true_poles, rtol=1e-9)
-    assert r.singular_values.shape == (100,)
-    assert r.singular_values[3] > 1e8 * r.singular_values[4]  # rank 4 without noise
+    assert r.singular_values.shape == ({"era": 100, "mstd": 101}[method],)
+    # rank 4 without noise: from the Gram matrix the rest lie at its floor, ~1e-8 of the first
+    assert r.singular_values[3] > 1e6 * r.singular_values[4]
+    np.testing.assert_allclose(r.residues[:, 0], [1.0, 1.2], rtol=1e-8)  # amplitudes, phase 0
+
+
+@pytest.mark.parametrize("method", ["era", "mstd", "kung", "tls-esprit", "ls"])
+def test_every_method_recovers_the_noise_free_modes(method):
+    sig = note_signal()
+    r = bench.identify(sig.clean(), dt=0.2, order=4, columns=100, method=method)
+    np.testing.assert_allclose(r.frequency_hz, sig.frequency_hz, rtol=1e-8)
 
 
 def test_identify_batch_equals_single(rng):
     sig = note_signal()
     y = sig.clean() + 0.3 * rng.standard_normal((4, 200))
     b = bench.identify(y, dt=0.2, order=4, columns=80, method="mstd")
-    assert b.frequency_hz.shape == (4, 2)
+    assert b.frequency_hz.shape == (4, 2) and b.batch_shape == (4,)
     for k in range(4):
         s = bench.identify(y[k], dt=0.2, order=4, columns=80, method="mstd")
         np.testing.assert_allclose(b.frequency_hz[k], s.frequency_hz, rtol=1e-13)
         np.testing.assert_allclose(b.damping[k], s.damping, rtol=1e-12)
 
 
+def test_time_and_channel_axes_anywhere(rng):
+    sig = note_signal()
+    clean = sig.clean()[:, None] * np.array([1.0, -0.5, 0.3])
+    y = clean[None] + 0.05 * rng.standard_normal((2, 200, 3))  # (record, time, channel)
+    ref = bench.identify(y, dt=0.2, order=4, axis=1, channel_axis=2)
+    assert ref.frequency_hz.shape == (2, 2) and ref.shapes.shape == (2, 2, 3)
+    moved = np.transpose(y, (2, 0, 1))  # (channel, record, time)
+    alt = bench.identify(moved, dt=0.2, order=4, axis=-1, channel_axis=0)
+    np.testing.assert_array_equal(alt.frequency_hz, ref.frequency_hz)
+    for k in range(2):
+        one = bench.identify(y[k], dt=0.2, order=4, axis=0, channel_axis=1)
+        np.testing.assert_array_equal(one.frequency_hz, ref.frequency_hz[k])
+        np.testing.assert_array_equal(one.shapes, ref.shapes[k])
+
+
 def test_identify_pads_missing_pairs_with_nan():
     # a single decaying exponential: at order 2 the only pole is real, no oscillatory pair
     y = np.exp(-0.1 * np.arange(50))
-    r = bench.identify(y, dt=0.1, order=2, columns=20, method="era")
+    with pytest.warns(IdentifyWarning):
+        r = bench.identify(y, dt=0.1, order=2, columns=20, method="era")
     assert r.frequency_hz.shape == (1,) and np.isnan(r.frequency_hz).all()
+
+
+def test_default_columns_are_bounded_for_long_records():
+    assert bench.identify(note_signal().clean(), dt=0.2).columns == 100  # N // 2
+    model = SignalModel((Mode(1.0, 5.0, 0.01),), 1e-3, 20_000, "Hz")
+    with pytest.warns(IdentifyWarning, match="only 2 singular value"):  # one mode, order 8
+        r = bench.identify(model.clean(), dt=1e-3, order=8)
+    assert r.columns == 800
+    from bench.identification import default_columns
+
+    assert default_columns(20_000, 100) == 2000  # 20 x the largest order
+    assert default_columns(10**7, 1000) == 4000  # at most
 
 
 @pytest.mark.parametrize(("kw", "match"), [
     ({"method": "prony"}, "method='prony'"),
     ({"order": 3}, "order=3"),
+    ({"order": True}, "order=True"),
     ({"dt": 0.0}, "dt=0.0"),
+    ({"dt": True}, "dt=True"),
+    ({"dt": 1e-320}, "dt=1e-320"),
+    ({"dt": np.nan}, "dt=nan"),
+    ({"dt": "0.2"}, "dt='0.2'"),
+    ({"dt": 1j}, "dt=1j"),
     ({"columns": 199}, "columns=199"),
+    ({"columns": 5000}, "columns=5000"),
+    ({"columns": 100.0}, "columns=100.0"),
+    ({"orders": [4, 2]}, "increasing"),
+    ({"orders": [4]}, "at least 2"),
+    ({"orders": "2:40"}, "orders='2:40'"),
+    ({"order": 6, "orders": [2, 4]}, "order=6"),
+    ({"uncertainty": -1}, "uncertainty=-1"),
+    ({"uncertainty": 1}, "uncertainty=1"),
+    ({"confidence": 1.0}, "confidence=1.0"),
+    ({"detrend": "quadratic"}, "detrend='quadratic'"),
+    ({"axis": 1}, "axis=1"),
+    ({"channel_axis": 0}, "channel_axis=0"),
+    ({"method": "ls", "channel_axis": 0, "axis": 1}, "takes one channel"),
 ])
 def test_identify_bad_arguments(kw, match):
     args = {"dt": 0.2, "order": 4, "columns": 100, "method": "era", **kw}
+    y = note_signal().clean()
+    if "channel_axis" in kw and kw.get("axis") == 1:
+        y = np.stack([y, y])
     with pytest.raises(ValueError, match=match):
-        bench.identify(note_signal().clean(), **args)
+        bench.identify(y, **args)
+
+
+def test_integer_and_float32_arguments_are_numbers():
+    sig = note_signal()
+    a = bench.identify(sig.clean(), dt=np.float32(0.2), order=np.int64(4), columns=np.int32(100))
+    b = bench.identify(sig.clean(), dt=0.2, order=4, columns=100)
+    np.testing.assert_allclose(a.frequency_hz, b.frequency_hz, rtol=1e-6)  # float32(0.2) != 0.2
+    c = bench.identify(sig.clean(), dt=np.int64(1), order=4)
+    np.testing.assert_allclose(c.frequency_hz, b.frequency_hz * 0.2, rtol=1e-9)
+
+
+@pytest.mark.parametrize(("y", "match"), [
+    (np.ones(200) + 1j, "complex"),
+    ([1 + 1j] * 100, "complex"),
+    ({"y": [1.0, 2.0]}, "dict"),
+    ("1.0 2.0", "str"),
+    ([[1.0, 2.0], [3.0]], "array of numbers"),
+    (np.array(["a", "b"] * 50), "dtype"),
+    (np.array([None] * 50), "not real numbers"),
+    (3.0, "scalar"),
+    (np.zeros((0,)), "no samples"),
+    (np.ma.masked_array(np.ones(100), mask=np.r_[True, np.zeros(99, bool)]), "masked"),
+])
+def test_input_that_is_not_a_real_record_is_refused(y, match):
+    with pytest.raises(ValueError, match=match):
+        bench.identify(y, dt=0.2, order=2)
+
+
+def test_an_unmasked_masked_array_and_an_object_array_are_their_values():
+    y = note_signal().clean()
+    ref = bench.identify(y, dt=0.2, order=4)
+    for other in (np.ma.masked_array(y), y.astype(object), list(y)):
+        np.testing.assert_array_equal(bench.identify(other, dt=0.2, order=4).frequency_hz,
+                                      ref.frequency_hz)
 
 
 def test_identify_refuses_nan():
     y = note_signal().clean()
     y[5] = np.nan
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ValueError, match=r"NaN or infinity \(first at index \(5,\)\)"):
         bench.identify(y, dt=0.2, order=4, columns=100)
+
+
+def test_to_frame_is_tidy_and_matches_the_arrays(rng):
+    sig = note_signal()
+    y = sig.clean()[:, None] * np.array([1.0, -0.5]) + 0.02 * rng.standard_normal((200, 2))
+    r = bench.identify(y, dt=0.2, order=4, axis=0, channel_axis=1, channel_names=["a", "b"],
+                       uncertainty=10)
+    f = r.to_frame()
+    assert len(f) == 2 * 2  # (mode, channel)
+    assert list(f.channel) == ["a", "b", "a", "b"] and list(f["mode"]) == [1, 1, 2, 2]
+    np.testing.assert_array_equal(f.frequency_hz.to_numpy()[::2], r.frequency_hz)
+    np.testing.assert_allclose(f.shape_re + 1j * f.shape_im, r.shapes.reshape(-1))
+    np.testing.assert_allclose(f.amplitude, np.abs(r.residues).reshape(-1))
+    assert {"damping_ci_low", "damping_crb", "bootstrap_failures", "mpc"} <= set(f.columns)
+    batch = bench.identify(np.stack([y[:, 0], y[:, 1]]), dt=0.2, order=4)
+    fb = batch.to_frame()
+    assert list(fb.record) == [0, 0, 1, 1] and "shape_re" not in fb
+    with pytest.raises(ValueError, match="orders="):
+        batch.stabilisation_frame()
+
+
+def test_stabilisation_results_and_frames():
+    model = SignalModel((Mode(1.0, 1.0, 0.02), Mode(0.8, 1.7, 0.03)), 0.1, 400, "Hz")
+    y = model.clean() + model.noise_sigma(20.0) * np.random.default_rng([21, 0]).standard_normal(400)
+    r = bench.identify(y, dt=0.1, orders=range(2, 32, 2))
+    np.testing.assert_allclose(r.frequency_hz, model.frequency_hz, rtol=2e-3)
+    assert r.order == 4
+    f = r.to_frame()
+    assert {"frequency_mean", "frequency_spread", "orders_stable", "first_order"} <= set(f.columns)
+    st = r.stabilisation_frame()
+    assert set(st.columns) == {"order", "frequency_hz", "damping", "stability", "mode"}
+    assert set(st.order) == set(range(2, 32, 2)) and set(st["mode"]) == {0, 1, 2}
+
+
+def test_warnings_are_identify_warnings():
+    y = note_signal().clean() + 5.0
+    with pytest.warns(IdentifyWarning, match="real pole"):
+        bench.identify(y, dt=0.2, order=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        bench.identify(y, dt=0.2, order=4, detrend="mean")
+
+
+def test_the_docstring_examples_run():
+    result = doctest.testmod(bench.api, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted >= 6 and result.failed == 0
