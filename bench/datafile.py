@@ -1,13 +1,25 @@
-"""Reading a user's measured response: CSV or ``.npy``, one column per channel.
+"""Reading a user's measured record: text, ``.npy``, ``.npz`` or MATLAB ``.mat``, one column per
+channel, with an optional time column and the usual preprocessing (a span, decimation).
 
-Every problem with a file is a :class:`DataError` whose ``str()`` names the file, the place
-(row and column, 1-based as a spreadsheet shows them) and the value.
+Text files (any other suffix) are CSV, TSV, ``;``- or ``|``-separated or whitespace-aligned
+columns, UTF-8 (a byte-order mark is fine). ``#`` starts a comment to the end of the line; blank
+lines are skipped. The first non-comment line is a header when none of its fields is a number;
+its names must be as many as the data columns, non-empty and distinct. Numbers are parsed by
+:func:`numpy.loadtxt` (decimal point, optional exponent; ``1_000``, ``0x10``, a decimal comma or
+an empty field are not numbers). The delimiter is detected from the first lines unless given.
+
+Every problem with a file is a :class:`DataError` whose ``str()`` names the file and the place:
+the row is the line number in a text file (1-based, as an editor shows it) or the sample number
+in an array file, the column the 1-based column of the file, and the value.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import itertools
+import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +30,30 @@ from .files import ReadError, read_bounded
 
 #: Largest data file read (a 10^7-sample, 8-channel text record is about 1.5 GiB).
 DATA_LIMIT = 2 * 2**30
+#: Lines given to the parser at a time (a Ctrl-C is seen between chunks).
+CHUNK = 2**16
+#: A time column is uniform when every time lies within this fraction of a step of the uniform
+#: grid fitted to it by least squares (printing with a few digits to spare, or float32 storage,
+#: stays well below; a dropped or repeated sample shifts the times after it by a whole step).
+TIME_TOLERANCE = 0.1
+#: ``--dt`` and a time column agree when they differ by at most this, relative.
+DT_AGREEMENT = 1e-3
+#: Longest channel name accepted in a header.
+MAX_NAME = 200
+#: Seconds per unit of a time column.
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
+#: Sampling intervals accepted (s).
+DT_RANGE = (1e-12, 1e12)
+
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?|nan|inf|infinity)",
+                     re.ASCII | re.IGNORECASE)
+_TIME_NAME = re.compile(
+    r"(?:t|time|times|zeit|tiempo|temps)"
+    r"(?:[\s_-]*[\(\[]?\s*(s|sec|secs|seconds|ms|msec|us|usec|µs|μs)\s*[\)\]]?)?",
+    re.IGNORECASE)
+_UNIT_ALIASES = {"s": "s", "sec": "s", "secs": "s", "seconds": "s", "ms": "ms", "msec": "ms",
+                 "us": "us", "usec": "us", "µs": "us", "μs": "us"}
+_DELIMITER_NAMES = {",": "','", ";": "';'", "\t": "'\\t'", "|": "'|'", None: "whitespace"}
 
 
 class DataError(UserError, ValueError):
@@ -26,116 +62,574 @@ class DataError(UserError, ValueError):
 
 @dataclass(frozen=True)
 class Record:
-    """A sampled response: ``samples`` (N, channels), the interval ``dt`` (s), channel names."""
+    """A sampled record ready for identification.
+
+    Attributes
+    ----------
+    samples : ndarray, shape (N, channels)
+    dt : float
+        Sampling interval (s), after any decimation.
+    channels : tuple of str
+    dt_source : str
+        Where ``dt`` came from (``--dt`` or the time column), for the report.
+    start : float
+        Time of the first sample kept (s): the time column's value, or ``index * dt``.
+    notes : tuple of str
+        What was done to the record (the span kept, the decimation).
+    """
 
     samples: np.ndarray
     dt: float
     channels: tuple[str, ...]
+    dt_source: str = "--dt"
+    start: float = 0.0
+    notes: tuple[str, ...] = ()
 
 
-def _parse_csv(path: Path, delimiter: str) -> tuple[list[str] | None, np.ndarray]:
+def parse_delimiter(text: str | None) -> object:
+    """The delimiter a ``--delimiter`` value names: ``auto`` (Ellipsis), one character, the
+    escape ``\\t`` (as typed in a shell, or a real tab), ``tab``, or ``space`` / ``whitespace``
+    (None: runs of blanks)."""
+    if text is None or text == "auto":
+        return ...
+    named = {"\\t": "\t", "tab": "\t", "\t": "\t", "space": None, "whitespace": None, " ": None,
+             "comma": ",", "semicolon": ";"}
+    if text in named:
+        return named[text]
+    if len(text) != 1:
+        raise DataError(f"--delimiter {text!r}: must be one character, '\\t' (or tab), space "
+                        "(runs of blanks) or auto")
+    if text in "#\"'.+-eE0123456789\n\r":
+        raise DataError(f"--delimiter {text!r}: cannot be a digit, a sign, a decimal point, an "
+                        "exponent, a quote, '#' or a line break")
+    return text
+
+
+def _shown(value: str, width: int = 40) -> str:
+    """A cell for a message: its repr, cut to ``width`` characters."""
+    value = value.strip()
+    return repr(value if len(value) <= width else value[:width] + "...")
+
+
+def _content(line: str) -> str:
+    """A line without its comment (from ``#``) and surrounding blanks."""
+    return line.split("#", 1)[0].strip()
+
+
+def _fields(content: str, delimiter) -> list[str]:
+    if delimiter is None:
+        return content.split()
     try:
-        text = read_bounded(path, DATA_LIMIT).decode("utf-8-sig")
+        row = next(csv.reader([content], delimiter=delimiter, quotechar='"'))
+    except csv.Error as exc:
+        raise ValueError(str(exc)) from None
+    return [c.strip() for c in row]
+
+
+def _is_number(field: str) -> bool:
+    return _NUMBER.fullmatch(field.strip().strip('"')) is not None
+
+
+def _numeric_looking(field: str) -> bool:
+    """A field made of digits and number punctuation only (``1_000``, ``1,5``, ``1.2.3``): a
+    mistyped number, never a channel name."""
+    f = field.strip().strip('"')
+    return bool(re.fullmatch(r"[0-9_.,+\-eE]*[0-9][0-9_.,+\-eE]*", f, re.ASCII))
+
+
+def _sniff(lines: list[str]):
+    """The delimiter of a text file from its first content lines (see :func:`parse_delimiter`):
+    the first of tab, ';', ',' and '|' that splits every sampled data line into the same number
+    (2 or more) of fields, else whitespace."""
+    data = lines[1:] or lines
+    for cand in ("\t", ";", ",", "|"):
+        try:
+            counts = {len(_fields(ln, cand)) for ln in data}
+        except ValueError:
+            continue
+        if len(counts) == 1 and counts.pop() >= 2:
+            return cand
+    return None
+
+
+def _hint(field: str) -> str:
+    f = field.strip()
+    parts = f.split()
+    if len(parts) > 1 and all(_is_number(x) for x in parts):
+        return " (several numbers in one field: are they separated by blanks? --delimiter space)"
+    if re.fullmatch(r"[+-]?\d+,\d+(?:[eE][+-]?\d+)?", f):
+        return " (a decimal comma? write decimals with '.')"
+    if "_" in f and _is_number(f.replace("_", "")):
+        return " (digit separators are not accepted)"
+    return ""
+
+
+class _TextReader:
+    """One pass over a text record: header, delimiter, then the data in chunks of lines."""
+
+    def __init__(self, path: Path, delimiter):
+        self.path = path
+        try:
+            raw = read_bounded(path, DATA_LIMIT)
+        except ReadError as exc:
+            raise DataError(f"{path}: {exc.reason}") from None
+        if raw[:6] == b"\x93NUMPY" or raw[:4] == b"PK\x03\x04" or raw[:6] == b"MATLAB":
+            kind = {b"\x93N": ".npy", b"PK": ".npz", b"MA": ".mat"}[raw[:2]]
+            raise DataError(f"{path}: is a {kind} file, not text: name it with the {kind} suffix")
+        nul = raw.find(b"\x00")
+        if nul >= 0:
+            raise DataError(f"{path}: is not text (a zero byte at byte {nul + 1})")
+        self.raw = raw
+        self.delimiter = delimiter
+
+    def _lines(self):
+        stream = io.TextIOWrapper(io.BytesIO(self.raw), encoding="utf-8-sig", newline=None)
+        line_no = 0
+        try:
+            for line in stream:
+                line_no += 1
+                yield line_no, line
+        except UnicodeDecodeError as exc:
+            raise DataError(f"{self.path}: is not UTF-8 text (line {line_no + 1}: {exc.reason})"
+                            ) from None
+
+    def read(self) -> tuple[list[str] | None, np.ndarray]:
+        """Header names (or None) and the data (rows, columns); :meth:`line_of` finds a row's
+        line where a message needs it."""
+        lines = self._lines()
+        head: list[tuple[int, str]] = []  # the first content lines, to sniff and find the header
+        for no, line in lines:
+            if _content(line):
+                head.append((no, line))
+                if len(head) >= 20:
+                    break
+        if not head:
+            raise DataError(f"{self.path}: no data (only blank or comment lines)")
+        if self.delimiter is ...:
+            self.delimiter = _sniff([_content(ln) for _, ln in head])
+        d = self.delimiter
+        first_no, first = head[0]
+        try:
+            fields = _fields(_content(first), d)
+        except ValueError as exc:
+            raise DataError(f"{self.path}: row {first_no}: {exc}") from None
+        header = None
+        data_lines = itertools.chain(head, lines)
+        if not any(_is_number(f) or _numeric_looking(f) for f in fields):
+            header = fields
+            data_lines = itertools.chain(head[1:], lines)
+        chunks, width = [], None
+        self.first_data = None
+        while True:
+            block = list(itertools.islice(data_lines, CHUNK))
+            if not block:
+                break
+            if self.first_data is None:
+                self.first_data = block[0][0]
+            arr = self._parse(block, width)
+            if arr.size:
+                width = arr.shape[1]
+                chunks.append(arr)
+        if not chunks:
+            raise DataError(f"{self.path}: a header but no data rows" if header
+                            else f"{self.path}: no data rows")
+        data = np.concatenate(chunks)
+        if header is not None:
+            if len(header) != data.shape[1]:
+                raise DataError(
+                    f"{self.path}: row {first_no} (the header) has {len(header)} names but the "
+                    f"data rows have {data.shape[1]} fields (delimiter "
+                    f"{_DELIMITER_NAMES.get(d, repr(d))}); a name must not contain the "
+                    "delimiter")
+            for j, name in enumerate(header):
+                if not name:
+                    raise DataError(f"{self.path}: row {first_no}, column {j + 1}: the header "
+                                    "has an empty name (a saved index? write the file "
+                                    "without it)")
+                if len(name) > MAX_NAME:
+                    raise DataError(f"{self.path}: row {first_no}, column {j + 1}: a name of "
+                                    f"{len(name):,} characters ({_shown(name)}; at most "
+                                    f"{MAX_NAME})")
+            seen = {}
+            for j, name in enumerate(header):
+                if name in seen:
+                    raise DataError(f"{self.path}: row {first_no}: columns {seen[name] + 1} and "
+                                    f"{j + 1} are both named {name!r}")
+                seen[name] = j
+        return header, data
+
+    def _parse(self, block: list[tuple[int, str]], width: int | None) -> np.ndarray:
+        """One chunk by :func:`numpy.loadtxt`; on any problem, the exact place from a scan."""
+        d = self.delimiter
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # an all-comment chunk: no data, no warning
+                arr = np.loadtxt([ln for _, ln in block], dtype=float, delimiter=d,
+                                 comments="#", ndmin=2, quotechar='"' if d else None)
+        except ValueError:
+            arr = None
+        if arr is not None and (width is None or arr.size == 0 or arr.shape[1] == width):
+            return arr
+        self._diagnose(block, width)
+        raise DataError(f"{self.path}: rows {block[0][0]}-{block[-1][0]} cannot be read as "
+                        f"numbers with delimiter {_DELIMITER_NAMES.get(d, repr(d))}")
+
+    def _diagnose(self, block, width) -> None:
+        d = self.delimiter
+        name = _DELIMITER_NAMES.get(d, repr(d))
+        for no, line in block:
+            content = _content(line)
+            if not content:
+                continue
+            try:
+                fields = _fields(content, d)
+            except ValueError as exc:
+                raise DataError(f"{self.path}: row {no}: {exc}") from None
+            if width is None:
+                width = len(fields)
+                if width == 1:
+                    other = next((c for c in ("\t", ";", ",", "|") if c != d and c in content),
+                                 None)
+                    if other is not None and not _is_number(fields[0]):
+                        raise DataError(
+                            f"{self.path}: row {no} is one field with delimiter {name}, but it "
+                            f"contains {_DELIMITER_NAMES[other]}: pass --delimiter "
+                            f"{_DELIMITER_NAMES[other]}")
+            if len(fields) != width:
+                raise DataError(f"{self.path}: row {no} has {len(fields)} fields, expected "
+                                f"{width} (delimiter {name})")
+            for j, field in enumerate(fields):
+                if not _is_number(field):
+                    what = "an empty field" if not field.strip() else _shown(field)
+                    first = no == self.first_data
+                    raise DataError(
+                        f"{self.path}: row {no}, column {j + 1}: {what} is not a number"
+                        + _hint(field)
+                        + (" (a header line must have no numeric field)" if first else ""))
+
+    def line_of(self, row: int) -> tuple[int, str]:
+        """The line number and content of data row ``row`` (0-based), by a scan from the first
+        data line."""
+        k = -1
+        for no, line in self._lines():
+            if no >= self.first_data and _content(line):
+                k += 1
+                if k == row:
+                    return no, _content(line)
+        return -1, ""
+
+    def cell(self, row: int, column: int) -> tuple[int, str]:
+        """The line number of data row ``row`` and the text of its cell ``column`` (0-based)."""
+        no, content = self.line_of(row)
+        try:
+            return no, _fields(content, self.delimiter)[column]
+        except (ValueError, IndexError):
+            return no, content
+
+
+# ------------------------------------------------------------------ array files
+
+
+def _load_arrays(path: Path, variable: str | None) -> tuple[np.ndarray, str | None]:
+    """The array of a ``.npy``, ``.npz`` or ``.mat`` file, and the variable it came from."""
+    try:
+        raw = read_bounded(path, DATA_LIMIT)
     except ReadError as exc:
         raise DataError(f"{path}: {exc.reason}") from None
-    except UnicodeDecodeError as exc:
-        raise DataError(f"{path}: is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    rows = [r for r in csv.reader(io.StringIO(text), delimiter=delimiter) if any(c.strip() for c in r)]
-    if not rows:
-        raise DataError(f"{path}: no data")
-    header = None
-
-    def numeric(cell: str) -> bool:
+    suffix = path.suffix.lower()
+    is_zip = raw[:4] == b"PK\x03\x04"
+    if suffix == ".npy":
+        if is_zip:
+            raise DataError(f"{path}: is a .npz archive (zip), not a .npy array: rename it .npz")
+        if variable is not None:
+            raise DataError(f"--variable {variable}: a .npy file holds one array")
         try:
-            float(cell)
-            return True
-        except ValueError:
-            return False
+            return np.load(io.BytesIO(raw), allow_pickle=False), None
+        except (OSError, ValueError, EOFError) as exc:
+            raise DataError(f"{path}: not a readable .npy array ({exc})") from None
+    if suffix == ".npz":
+        if not is_zip:
+            raise DataError(f"{path}: is not a .npz archive (zip)")
+        try:
+            with np.load(io.BytesIO(raw), allow_pickle=False) as z:
+                arrays = {name: z[name] for name in z.files}
+        except (OSError, ValueError, EOFError, KeyError) as exc:
+            raise DataError(f"{path}: not a readable .npz archive ({exc})") from None
+    else:
+        import scipy.io
 
-    if not all(numeric(c) for c in rows[0]):
-        header, rows = [c.strip() for c in rows[0]], rows[1:]
-    if not rows:
-        raise DataError(f"{path}: a header but no data rows")
-    width = len(rows[0])
-    if width == 1 and any(d in text for d in (";", "\t", ",") if d != delimiter):
-        other = next(d for d in (";", "\t", ",") if d != delimiter and d in text)
-        raise DataError(f"{path}: every row is one field with delimiter {delimiter!r}, but the "
-                        f"file contains {other!r}: pass --delimiter {other!r}")
-    data = np.empty((len(rows), width))
-    first = 2 if header else 1
-    for i, row in enumerate(rows):
-        if len(row) != width:
-            raise DataError(f"{path}: row {i + first} has {len(row)} fields, expected {width} "
-                            f"(delimiter {delimiter!r})")
-        for j, cell in enumerate(row):
-            try:
-                data[i, j] = float(cell)
-            except ValueError:
-                raise DataError(f"{path}: row {i + first}, column {j + 1}: {cell.strip()!r} is not "
-                                "a number") from None
-    return header, data
+        try:
+            arrays = {k: v for k, v in scipy.io.loadmat(io.BytesIO(raw)).items()
+                      if not k.startswith("__")}
+        except NotImplementedError:
+            raise DataError(f"{path}: a MATLAB v7.3 (HDF5) file: save it with "
+                            "save(..., '-v7') or export .csv / .npy") from None
+        except (OSError, ValueError, TypeError, EOFError) as exc:
+            raise DataError(f"{path}: not a readable MATLAB .mat file ({exc})") from None
+    listing = ", ".join(f"{k} {getattr(v, 'shape', ())}" for k, v in arrays.items())
+    if variable is not None:
+        if variable not in arrays:
+            raise DataError(f"--variable {variable}: {path} holds {listing or 'no variable'}")
+        return arrays[variable], variable
+    candidates = [k for k, v in arrays.items() if isinstance(v, np.ndarray) and v.size > 1]
+    if len(candidates) != 1:
+        raise DataError(f"{path}: holds {listing or 'no variable'}: pick the record with "
+                        "--variable NAME")
+    return arrays[candidates[0]], candidates[0]
 
 
-def read_record(path: str | Path, *, dt: float | None = None, time_column: int | None = None,
-                delimiter: str = ",") -> Record:
-    """Read a response file.
+def _as_table(path: Path, arr, variable: str | None, mat: bool) -> np.ndarray:
+    """A loaded array as (samples, columns) floats, or a message naming its shape and type."""
+    label = f"{path}" + (f" variable {variable}" if variable else "")
+    if not isinstance(arr, np.ndarray) or arr.dtype.names is not None:
+        raise DataError(f"{label}: is not a numeric array")
+    if arr.dtype.kind == "c":
+        raise DataError(f"{label}: is complex ({arr.dtype}): a record must be real")
+    if arr.dtype.kind not in "iuf":
+        raise DataError(f"{label}: holds {arr.dtype} values (a MATLAB cell or struct?), not "
+                        "real numbers")
+    shape = arr.shape
+    if arr.ndim > 2:
+        arr = arr.reshape([s for s in shape if s != 1] or [1])
+    if mat and arr.ndim == 2 and arr.shape[0] == 1:
+        arr = arr.T  # a MATLAB row vector is one channel
+    if arr.ndim == 0 or arr.ndim > 2:
+        raise DataError(f"{label}: has shape {shape}: needs (samples,) or (samples, channels)")
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.shape[0] == 0:
+        raise DataError(f"{label}: has shape {shape}: no samples")
+    if arr.shape[1] == 0:
+        raise DataError(f"{label}: has shape {shape}: no channels")
+    if arr.shape[1] > arr.shape[0]:
+        raise DataError(f"{label}: has shape {shape}, more columns than rows: one row per "
+                        "sample and one column per channel is expected (transpose it)")
+    return np.asarray(arr, dtype=float)
+
+
+# ------------------------------------------------------------------ the record
+
+
+def _time_name(name: str) -> tuple[bool, str | None]:
+    """Whether a header name names a time column, and the unit it states (None if none)."""
+    m = _TIME_NAME.fullmatch(name.strip())
+    if m is None:
+        return False, None
+    return True, _UNIT_ALIASES[m.group(1).lower()] if m.group(1) else None
+
+
+def parse_bound(text, name: str):
+    """A ``--start`` / ``--stop`` value: ``("samples", k)`` for an integer, ``("time", s)`` for
+    a number with a unit (``2.5s``, ``300ms``, ``40us``)."""
+    if isinstance(text, int | np.integer) and not isinstance(text, bool):
+        return "samples", int(text)
+    s = str(text).strip()
+    if re.fullmatch(r"[+-]?\d+", s, re.ASCII):
+        return "samples", int(s)
+    m = re.fullmatch(r"([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(s|ms|us)", s, re.ASCII)
+    if m is None:
+        raise DataError(f"{name} {text!r}: must be a sample number (e.g. 500) or a time with its "
+                        "unit (e.g. 2.5s, 300ms, 40us)")
+    return "time", float(m.group(1)) * TIME_UNITS[m.group(2)]
+
+
+def check_dt(dt, name: str = "--dt") -> float:
+    """``dt`` if it is a finite number in :data:`DT_RANGE` (seconds), else a :class:`DataError`."""
+    ok = isinstance(dt, int | float | np.integer | np.floating) and not isinstance(dt, bool)
+    if not ok or not np.isfinite(dt) or not DT_RANGE[0] <= dt <= DT_RANGE[1]:
+        raise DataError(f"{name} {dt!r}: must be a finite number of seconds in "
+                        f"[{DT_RANGE[0]:g}, {DT_RANGE[1]:g}]")
+    return float(dt)
+
+
+def read_record(path: str | Path, *, dt: float | None = None,
+                time_column: int | str | None = None, time_unit: str | None = None,
+                delimiter: str | None = "auto", variable: str | None = None,
+                start=None, stop=None, decimate: int | None = None) -> Record:
+    """Read a record file (see the module docstring for the formats).
 
     Parameters
     ----------
     path : str or Path
-        ``.npy`` (shape (N,) or (N, channels)) or delimited text (an optional header row).
+        ``.npy`` (shape (N,) or (N, columns)), ``.npz`` or ``.mat`` (the array named
+        ``variable``, or the only array), or delimited text.
     dt : float, optional
-        Sampling interval (s). Required unless a time column gives it.
-    time_column : int, optional
-        1-based column holding time (s); it must be uniformly spaced (to 1e-6 relative) and,
-        with ``dt``, agree with it.
-    delimiter : str
-        Field separator of a text file.
+        Sampling interval (s). Required unless a time column gives it; with one, the two must
+        agree to :data:`DT_AGREEMENT` and ``dt`` is used.
+    time_column : int or str, optional
+        The time column, 1-based or by its header name. Without it, a header name such as
+        ``time``, ``t``, ``time_s`` or ``t (ms)`` marks the time column.
+    time_unit : {"s", "ms", "us"}, optional
+        Unit of the time column (default: the header name's, else s).
+    delimiter : str, optional
+        ``auto`` (default: detected), one character, ``\\t`` / ``tab`` or ``space``.
+    variable : str, optional
+        The array of an ``.npz`` or ``.mat`` file.
+    start, stop : int or str, optional
+        The span kept: a sample number (``stop`` excluded) or a time with its unit on the
+        record's clock (the time column's values, else ``index * dt``).
+    decimate : int, optional
+        Keep every ``decimate``-th sample after a zero-phase FIR anti-aliasing filter
+        (:func:`scipy.signal.decimate`): modes above about 0.8 times the new Nyquist frequency
+        are removed.
 
     Raises
     ------
     DataError
-        For an unreadable or malformed file, non-numeric, NaN or infinite values, a bad time
-        column, or a missing ``dt``.
+        For an unreadable or malformed file, a non-numeric, NaN or infinite value, a bad time
+        column, a missing or bad ``dt``, or a bad span or decimation.
     """
     path = Path(path)
-    if path.suffix == ".npy":
-        try:
-            data = np.load(io.BytesIO(read_bounded(path, DATA_LIMIT)), allow_pickle=False)
-        except ReadError as exc:
-            raise DataError(f"{path}: {exc.reason}") from None
-        except (OSError, ValueError, EOFError) as exc:
-            raise DataError(f"{path}: not a readable .npy array ({exc})") from None
-        if data.dtype.kind not in "iuf" or data.ndim not in (1, 2):
-            raise DataError(f"{path}: needs a real array of shape (N,) or (N, channels), "
-                            f"got {data.dtype} {data.shape}")
-        data = np.asarray(data, dtype=float).reshape(len(data), -1)
-        header = None
+    if dt is not None:
+        dt = check_dt(dt)
+    if time_unit is not None and time_unit not in TIME_UNITS:
+        raise DataError(f"--time-unit {time_unit!r}: must be s, ms or us")
+    suffix = path.suffix.lower()
+    reader = None
+    if suffix in (".npy", ".npz", ".mat"):
+        arr, var = _load_arrays(path, variable)
+        data, header = _as_table(path, arr, var, suffix == ".mat"), None
     else:
-        header, data = _parse_csv(path, delimiter)
+        if variable is not None:
+            raise DataError(f"--variable {variable}: only for .npz and .mat files")
+        reader = _TextReader(path, parse_delimiter(delimiter))
+        header, data = reader.read()
+
+    def row_name(i: int) -> str:
+        return f"row {reader.line_of(i)[0]}" if reader is not None else f"row {i + 1}"
+
     bad = ~np.isfinite(data)
     if bad.any():
         i, j = np.argwhere(bad)[0]
-        raise DataError(f"{path}: row {i + 1 + (header is not None)}, column {j + 1}: "
-                        f"{data[i, j]!r} (NaN or infinity is not a sample)")
-    names = header or [f"ch{j + 1}" for j in range(data.shape[1])]
-    if time_column is not None:
-        if not 1 <= time_column <= data.shape[1]:
-            raise DataError(f"--time-column {time_column}: the file has {data.shape[1]} columns")
-        t = data[:, time_column - 1]
-        steps = np.diff(t)
-        if len(t) < 2 or steps.min() <= 0 or np.ptp(steps) > 1e-6 * abs(steps.mean()):
-            raise DataError(f"{path}: time column {time_column} is not uniformly increasing")
-        dt_file = float(steps.mean())
-        if dt is not None and abs(dt - dt_file) > 1e-6 * dt_file:
-            raise DataError(f"--dt {dt:g} disagrees with the time column (step {dt_file:g} s)")
-        dt = dt_file
-        keep = [j for j in range(data.shape[1]) if j != time_column - 1]
+        if reader is not None:
+            no, text = reader.cell(i, j)
+            where, value = f"row {no}", _shown(text)
+        else:
+            where, value = f"row {i + 1}", repr(float(data[i, j]))
+        big = np.isinf(data[i, j]) and "inf" not in value.lower()
+        raise DataError(f"{path}: {where}, column {j + 1}: {value} (NaN or infinity is not a "
+                        "sample" + ("; beyond 1.8e308 a number is infinite)" if big else ")"))
+    names = list(header) if header else [f"ch{j + 1}" for j in range(data.shape[1])]
+    tcol, unit = _find_time_column(path, time_column, header, data.shape[1])
+    if tcol is not None:
+        if time_unit and unit and unit != time_unit:
+            raise DataError(f"--time-unit {time_unit}: the header names column {tcol + 1} "
+                            f"{header[tcol]!r}, in {unit}")
+        unit = time_unit or unit or "s"
+        t = data[:, tcol] * TIME_UNITS[unit]
+        dt_file = _uniform_step(path, t, tcol, row_name)
+        label = names[tcol]
+        if dt is not None and abs(dt - dt_file) > DT_AGREEMENT * dt_file:
+            guess = next((u for u, f in TIME_UNITS.items() if u != unit
+                          and abs(dt - dt_file / TIME_UNITS[unit] * f) <= DT_AGREEMENT * dt), None)
+            raise DataError(f"--dt {dt:g} disagrees with the time column {label!r} (step "
+                            f"{dt_file:.6g} s read in {unit})"
+                            + (f": is it in {guess}? pass --time-unit {guess}" if guess else ""))
+        source = f"--dt (checked against time column {label!r})" if dt is not None else \
+            f"time column {label!r} in {unit}"
+        dt = dt if dt is not None else dt_file
+        if not DT_RANGE[0] <= dt <= DT_RANGE[1]:
+            raise DataError(f"{path}: the time column's step {dt:g} s is outside "
+                            f"[{DT_RANGE[0]:g}, {DT_RANGE[1]:g}] s")
+        clock = t
+        keep = [j for j in range(data.shape[1]) if j != tcol]
         data, names = data[:, keep], [names[j] for j in keep]
-    if dt is None:
-        raise DataError("--dt is required (or --time-column to read it from the file)")
-    if not (np.isfinite(dt) and dt > 0):
-        raise DataError(f"--dt {dt!r}: must be a finite number > 0 (seconds)")
+    else:
+        if time_unit is not None:
+            raise DataError("--time-unit needs a time column (--time-column)")
+        if dt is None:
+            raise DataError("--dt is required (or a time column: --time-column, or a header "
+                            "naming it, e.g. time)")
+        source, clock = "--dt", None
     if data.shape[1] == 0:
         raise DataError(f"{path}: no response channel besides the time column")
-    return Record(samples=data, dt=float(dt), channels=tuple(names))
+    lo, hi, notes = _span(data.shape[0], dt, clock, start, stop)
+    data = data[lo:hi]
+    t0 = clock[lo] if clock is not None else lo * dt
+    if decimate is not None and decimate != 1:
+        data, dt = _decimate(data, dt, decimate)
+        notes.append(f"decimated by {decimate} (zero-phase FIR anti-aliasing filter)")
+    return Record(samples=np.ascontiguousarray(data), dt=float(dt), channels=tuple(names),
+                  dt_source=source, start=float(t0), notes=tuple(notes))
+
+
+def _find_time_column(path, time_column, header, width) -> tuple[int | None, str | None]:
+    """The 0-based time column and the unit its header names, if any."""
+    if time_column is None:
+        if header:
+            found = [j for j, n in enumerate(header) if _time_name(n)[0]]
+            if len(found) == 1:
+                return found[0], _time_name(header[found[0]])[1]
+        return None, None
+    if isinstance(time_column, str) and not re.fullmatch(r"\d+", time_column.strip()):
+        if not header or time_column not in header:
+            raise DataError(f"--time-column {time_column!r}: "
+                            + (f"no column has that name ({', '.join(header)})" if header
+                               else "the file has no header: give the column number"))
+        j = header.index(time_column)
+        return j, _time_name(time_column)[1]
+    k = int(time_column)
+    if not 1 <= k <= width:
+        raise DataError(f"--time-column {k}: the file has {width} column(s)")
+    return k - 1, _time_name(header[k - 1])[1] if header else None
+
+
+def _uniform_step(path, t: np.ndarray, tcol: int, row_name) -> float:
+    """The step of a uniform time column (s), or a :class:`DataError` naming the bad row."""
+    n = len(t)
+    if n < 2:
+        raise DataError(f"{path}: a time column needs at least 2 samples")
+    steps = np.diff(t)
+    if not (steps > 0).all():
+        i = int(np.argmax(~(steps > 0)))
+        raise DataError(f"{path}: {row_name(i + 1)}, column {tcol + 1}: time {float(t[i + 1])!r} "
+                        f"s does not increase from {float(t[i])!r} s")
+    k = np.arange(n, dtype=float)
+    kc, tc = k - k.mean(), t - t.mean()
+    slope = float(kc @ tc / (kc @ kc))
+    resid = tc - slope * kc
+    worst = int(np.argmax(np.abs(resid)))
+    if abs(resid[worst]) > TIME_TOLERANCE * slope:
+        raise DataError(f"{path}: the time column (column {tcol + 1}) is not uniform: "
+                        f"{row_name(worst)} (t = {float(t[worst])!r} s) is "
+                        f"{abs(resid[worst]) / slope:.2g} "
+                        f"steps off the uniform grid of step {slope:.6g} s (a dropped or repeated "
+                        "sample? times printed with too few digits?)")
+    return slope
+
+
+def _span(n: int, dt: float, clock, start, stop) -> tuple[int, int, list[str]]:
+    """Sample indices ``lo .. hi - 1`` of ``--start`` / ``--stop``."""
+    notes = []
+
+    def index(spec, name, default):
+        if spec is None:
+            return default
+        kind, v = parse_bound(spec, name)
+        if kind == "samples":
+            return v
+        if clock is not None:  # the first sample at or after the time
+            return int(np.searchsorted(clock, v - 1e-6 * dt))
+        return int(np.ceil(v / dt - 1e-6))
+
+    lo, hi = index(start, "--start", 0), index(stop, "--stop", n)
+    if not 0 <= lo < n:
+        raise DataError(f"--start {start}: the record has samples 0 .. {n - 1}")
+    if not lo < hi <= n:
+        raise DataError(f"--stop {stop}: must be after --start and at most {n} (samples "
+                        f"{lo} .. {n - 1} remain)")
+    if (lo, hi) != (0, n):
+        notes.append(f"samples {lo} .. {hi - 1} of {n} kept")
+    return lo, hi, notes
+
+
+def _decimate(data: np.ndarray, dt: float, factor) -> tuple[np.ndarray, float]:
+    from scipy.signal import decimate as _dec
+
+    if isinstance(factor, bool) or not isinstance(factor, int | np.integer) or factor < 1:
+        raise DataError(f"--decimate {factor!r}: must be an integer >= 1")
+    need = 3 * (20 * factor + 1) + 1  # filtfilt's padding of the FIR filter of order 20 K
+    if data.shape[0] < need:
+        raise DataError(f"--decimate {factor}: the record has {data.shape[0]} samples; "
+                        f"decimating by {factor} needs at least {need}")
+    return _dec(data, int(factor), ftype="fir", zero_phase=True, axis=0), dt * factor
