@@ -461,94 +461,411 @@ def methods(
                        f"{method.summary}")
 
 
+class _IdentifyProgress:
+    """``identify``'s progress: silent for the first seconds, then a line that rewrites itself
+    on a terminal, or a plain line every 10 s otherwise (stderr)."""
+
+    def __init__(self, clock=time.monotonic, stream=None, tty: bool | None = None):
+        self.clock, self.stream = clock, stream or sys.stderr
+        self.tty = self.stream.isatty() if tty is None else tty
+        self.t0 = self.clock()
+        self.last = None
+        self.shown = False
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        now = self.clock()
+        if now - self.t0 < 3.0 or (self.last is not None
+                                   and now - self.last < (0.5 if self.tty else 10.0)):
+            return
+        self.last = now
+        line = f"identify: {stage} {done}/{total} ({100 * done / total:.0f} %), {now - self.t0:.0f} s"
+        if self.tty:
+            self.stream.write("\r" + line + "\x1b[K")
+        else:
+            self.stream.write(line + "\n")
+        self.shown = True
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty and self.shown:
+            self.stream.write("\r\x1b[K")
+            self.stream.flush()
+
+
+def _identify_orders(text: str | None) -> tuple[int, ...] | None:
+    """``--orders``: ``START:STOP:STEP`` (STOP included; STEP default 2) or a comma list."""
+    if text is None:
+        return None
+    import re
+
+    m = re.fullmatch(r"\s*(\d+)\s*:\s*(\d+)\s*(?::\s*(\d+)\s*)?", text)
+    try:
+        if m:
+            lo, hi, step = int(m.group(1)), int(m.group(2)), int(m.group(3) or 2)
+            if step < 1:
+                raise ValueError
+            orders = tuple(range(lo, hi + 1, step))
+        else:
+            orders = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise UserError(f"--orders {text!r}: expected START:STOP:STEP (e.g. 2:40:2, STOP "
+                        "included) or a comma-separated list of even orders") from None
+    from .api import check_orders
+
+    try:
+        return check_orders(orders)
+    except ValueError as exc:
+        raise UserError(f"--orders {text!r}: " + str(exc).split(": ", 1)[-1]) from None
+
+
+def _identify_plot_path(plot: str | None) -> Path | None:
+    """``--plot``: a file with a .png, .pdf or .svg suffix, not a directory."""
+    if plot is None:
+        return None
+    path = Path(plot)
+    if not plot.strip() or plot.endswith(("/", "\\")) or path.is_dir() \
+            or path.suffix.lower() not in (".png", ".pdf", ".svg") or not path.stem:
+        raise UserError(f"--plot {plot!r}: must name a .png, .pdf or .svg file (not a "
+                        "directory)")
+    if not path.parent.is_dir():
+        raise UserError(f"--plot {plot!r}: directory {path.parent} does not exist")
+    return path
+
+
+def _num(v) -> float | None:
+    """A float for JSON (None for NaN; infinities as strings)."""
+    import math
+
+    v = float(v)
+    return None if math.isnan(v) else v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
+
+
+def _identify_json(rec_file, record, result, names, per_channel, settings) -> dict:
+    import numpy as np
+
+    records = []
+    for k, r in enumerate(result.records):
+        chans = [names[k]] if per_channel else list(names)
+        modes = []
+        for m in range(len(r.poles)):
+            mode = {"mode": m + 1, "frequency_hz": _num(r.frequency_hz[m]),
+                    "damping": _num(r.damping[m]), "energy": _num(r.energy[m]),
+                    "amplitude": {c: _num(abs(r.residues[m, o])) for o, c in enumerate(chans)},
+                    "phase_deg": {c: _num(np.degrees(np.angle(r.residues[m, o])))
+                                  if np.isfinite(r.residues[m, o]) else None
+                                  for o, c in enumerate(chans)}}
+            if len(chans) > 1:
+                mode["mpc"] = _num(r.mpc[m])
+                mode["shape"] = [{"channel": c, "re": _num(r.shapes[m, o].real),
+                                  "im": _num(r.shapes[m, o].imag),
+                                  "abs": _num(abs(r.shapes[m, o])),
+                                  "phase_deg": _num(np.degrees(np.angle(r.shapes[m, o])))
+                                  if np.isfinite(r.shapes[m, o]) else None}
+                                 for o, c in enumerate(chans)]
+            if r.cluster is not None:
+                mode["stabilisation"] = {key: (int(v[m]) if key in ("orders_stable",
+                                                                      "first_order")
+                                               else _num(v[m])) for key, v in r.cluster.items()}
+            if r.uncertainty is not None:
+                u = r.uncertainty
+                mode["uncertainty"] = {
+                    q: {"std": _num(u[f"{q}_std"][m]), "bias": _num(u[f"{q}_bias"][m]),
+                        "ci_low": _num(u[f"{q}_low"][m]), "ci_high": _num(u[f"{q}_high"][m]),
+                        "crb": _num(u[f"{q}_crb"][m])} for q in ("frequency", "damping")}
+                mode["uncertainty"]["failures"] = int(u["failures"][m])
+            modes.append(mode)
+        out = {"channels": chans, "order": int(r.order), "rank": r.rank,
+               "noise_sigma": {c: _num(s) for c, s in zip(chans, r.noise_sigma, strict=True)},
+               "modes": modes, "singular_values": [_num(v) for v in r.singular_values[:48]]}
+        if len(chans) > 1:
+            out["mac"] = [[_num(v) for v in row] for row in r.mac]
+        if r.stabilisation is not None:
+            st = r.stabilisation
+            out["stabilisation"] = {
+                "orders": list(st.orders), "min_stable": st.min_stable,
+                "tol_frequency": settings["tol_frequency"], "tol_damping": settings["tol_damping"],
+                "min_mac": settings["min_mac"],
+                "poles": [{"order": int(o), "frequency_hz": _num(f), "damping": _num(d),
+                           "stability": str(c), "mode": int(md)}
+                          for o, f, d, c, md in zip(st.order, st.frequency_hz, st.damping,
+                                                    st.stability, st.mode, strict=True)]}
+        if r.uncertainty is not None:
+            out["bootstrap"] = {"replicates": r.uncertainty["replicates"],
+                                "seed": r.uncertainty["seed"],
+                                "confidence": r.uncertainty["confidence"]}
+        out["warnings"] = list(r.warnings)
+        records.append(out)
+    return {"file": str(rec_file), "samples": int(record.samples.shape[0]), "dt": record.dt,
+            "dt_source": record.dt_source, "start_s": record.start, "notes": list(record.notes),
+            "channels": list(names), "method": settings["method"],
+            "identification": "per-channel" if per_channel else "joint",
+            "columns": int(result.columns), "detrend": settings["detrend"], "records": records}
+
+
+def _identify_csv(result, names, per_channel) -> str:
+    """The tidy table of :meth:`bench.api.Identification.to_frame`, ``channel`` first."""
+    import csv
+    import io
+
+    frame = result.to_frame()
+    if per_channel:
+        frame["channel"] = [names[k] for k in frame.pop("record")] if "record" in frame \
+            else names[0]
+    cols = ["channel", "mode", "frequency_hz", "damping"]
+    frame = frame[cols + [c for c in frame.columns if c not in cols]]
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(frame.columns)
+    for row in frame.itertuples(index=False):
+        writer.writerow([repr(float(v)) if isinstance(v, float) else v for v in row])
+    return buf.getvalue().rstrip("\n")
+
+
+def _identify_table(data, record, result, names, per_channel, show: int) -> None:
+    import numpy as np
+
+    first = result.records[0]
+    n = record.samples.shape[0]
+    typer.echo(f"{data}: {n} samples x {len(names)} channel(s) ({', '.join(names)}), "
+               f"dt = {record.dt:g} s ({record.dt_source})"
+               + "".join(f"; {note}" for note in record.notes))
+    how = "per channel" if per_channel else (
+        f"jointly ({len(names)} channels, shared poles)" if len(names) > 1 else "")
+    typer.echo(f"{first.method.upper()} {how}, columns {result.columns} "
+               f"(H {n - result.columns} x {result.columns + 1} per channel)".replace("  ", " "))
+    for k, r in enumerate(result.records):
+        chans = [names[k]] if per_channel else list(names)
+        if per_channel:
+            typer.echo(f"\nchannel {names[k]}")
+        st = r.stabilisation
+        if st is not None:
+            typer.echo(f"stabilisation diagram: orders {st.orders[0]}..{st.orders[-1]} "
+                       f"({len(st.orders)} orders), {len(r.poles)} physical mode(s) stable in "
+                       f">= {st.min_stable} orders; modes below from order {r.order}")
+        else:
+            typer.echo(f"order {r.order}")
+        head = f"  {'mode':>4}  {'frequency (Hz)':>15}  {'damping ratio':>13}  {'energy':>9}"
+        if len(chans) > 1:
+            head += f"  {'MPC':>6}"
+        if r.cluster is not None:
+            head += f"  {'orders':>6}  {'f mean (Hz)':>12}  {'f spread':>9}  {'d mean':>9}  " \
+                    f"{'d spread':>9}"
+        typer.echo(head)
+        for m in range(len(r.poles)):
+            line = (f"  {m + 1:>4}  {r.frequency_hz[m]:>15.8g}  {r.damping[m]:>13.6g}  "
+                    f"{r.energy[m]:>9.3g}")
+            if len(chans) > 1:
+                line += f"  {r.mpc[m]:>6.4f}"
+            if r.cluster is not None:
+                c = r.cluster
+                line += (f"  {c['orders_stable'][m]:>6d}  {c['frequency_mean'][m]:>12.8g}  "
+                         f"{c['frequency_spread'][m]:>9.2g}  {c['damping_mean'][m]:>9.5g}  "
+                         f"{c['damping_spread'][m]:>9.2g}")
+            typer.echo(line)
+        if not len(r.poles):
+            typer.echo("  (no mode)")
+        if r.uncertainty is not None:
+            u = r.uncertainty
+            pct = f"{100 * u['confidence']:g} %"
+            typer.echo(f"uncertainty: parametric bootstrap, {u['replicates']} records (seed "
+                       f"{u['seed']}), {pct} intervals; CRB = sqrt(Cramér-Rao bound) at the "
+                       "identified modes")
+            typer.echo(f"  {'mode':>4}  {'f std':>9}  {'f bias':>10}  {pct + ' interval (Hz)':>27}"
+                       f"  {'f CRB':>9}  {'d std':>9}  {'d bias':>10}  "
+                       f"{pct + ' interval':>21}  {'d CRB':>9}  {'missed':>6}")
+            for m in range(len(r.poles)):
+                typer.echo(
+                    f"  {m + 1:>4}  {u['frequency_std'][m]:>9.3g}  {u['frequency_bias'][m]:>10.3g}"
+                    f"  [{u['frequency_low'][m]:>12.8g}, {u['frequency_high'][m]:>12.8g}]"
+                    f"  {u['frequency_crb'][m]:>9.3g}  {u['damping_std'][m]:>9.3g}"
+                    f"  {u['damping_bias'][m]:>10.3g}  [{u['damping_low'][m]:>9.5g}, "
+                    f"{u['damping_high'][m]:>9.5g}]  {u['damping_crb'][m]:>9.3g}  "
+                    f"{u['failures'][m]:>6d}")
+        if len(chans) > 1 and len(r.poles):
+            typer.echo("mode shapes (unit norm, largest entry real and positive): magnitude "
+                       "and phase (deg)")
+            width = max(16, *(len(c) for c in chans))
+            typer.echo(f"  {'mode':>4}  " + "  ".join(f"{c:>{width}}" for c in chans))
+            for m in range(len(r.poles)):
+                cells = [f"{abs(v):.4f} ({np.degrees(np.angle(v)):+7.1f})" if np.isfinite(v)
+                         else "nan" for v in r.shapes[m]]
+                typer.echo(f"  {m + 1:>4}  " + "  ".join(f"{c:>{width}}" for c in cells))
+            typer.echo("MAC between the modes")
+            typer.echo("  " + " " * 4 + "".join(f"  {j + 1:>6}" for j in range(len(r.poles))))
+            for i, row in enumerate(r.mac):
+                typer.echo(f"  {i + 1:>4}" + "".join(f"  {v:>6.3f}" for v in row))
+        sv = ", ".join(f"{v:.4g}" for v in r.singular_values[:show])
+        typer.echo(f"leading singular values: {sv}")
+        typer.echo("noise standard deviation (residual of the fit): "
+                   + ", ".join(f"{c} {s:.4g}" for c, s in zip(chans, r.noise_sigma, strict=True)))
+
+
+def _identify_figure(result, names, per_channel):
+    from .plotting import plot_singular_values, plot_stabilisation
+
+    recs = result.records
+    if recs[0].stabilisation is None:
+        labels = names if per_channel else [", ".join(names)]
+        return plot_singular_values({lab: r.singular_values for lab, r in
+                                     zip(labels, recs, strict=True)}, recs[0].order)
+    titles = names if per_channel else [", ".join(names) if len(names) > 1 else names[0]]
+    return plot_stabilisation([(t, r) for t, r in zip(titles, recs, strict=True)])
+
+
+class _TimeUnit(StrEnum):
+    s = "s"
+    ms = "ms"
+    us = "us"
+
+
+class _Detrend(StrEnum):
+    none = "none"
+    mean = "mean"
+    linear = "linear"
+
+
 @_command
 def identify(
-    data: Annotated[Path, typer.Argument(help="CSV/text (one column per channel) or .npy file.")],
-    dt: Annotated[float | None, typer.Option(help="Sampling interval (s).")] = None,
-    order: Annotated[int, typer.Option(help="Model order: twice the number of modes.")] = 4,
+    data: Annotated[Path, typer.Argument(
+        help="The record: CSV/TSV/whitespace text (one column per channel, optional header, "
+        "# comments), .npy, .npz or MATLAB .mat.")],
+    dt: Annotated[float | None, typer.Option(help="Sampling interval (s).",
+                                             show_default=False)] = None,
+    time_column: Annotated[str | None, typer.Option(
+        help="Time column (1-based number or header name); gives --dt. A header name such as "
+        "time, t, time_s or 't (ms)' is found without it.", show_default=False)] = None,
+    time_unit: Annotated[_TimeUnit | None, typer.Option(
+        help="Unit of the time column [default: the header's, else s].",
+        show_default=False)] = None,
+    delimiter: Annotated[str, typer.Option(
+        help="Field separator of a text file: auto, one character, '\\t' (or tab), space.")
+    ] = "auto",
+    variable: Annotated[str | None, typer.Option(
+        help="The array of a .npz or .mat file.", show_default=False)] = None,
+    start: Annotated[str | None, typer.Option(
+        help="First sample kept: a sample number (500) or a time (2.5s, 300ms).",
+        show_default=False)] = None,
+    stop: Annotated[str | None, typer.Option(
+        help="End of the span kept (excluded): a sample number or a time.",
+        show_default=False)] = None,
+    decimate: Annotated[int | None, typer.Option(
+        min=1, help="Keep every K-th sample, after a zero-phase FIR anti-aliasing filter.",
+        show_default=False)] = None,
+    detrend: Annotated[_Detrend, typer.Option(
+        help="Remove each channel's mean or least-squares line first.")] = _Detrend.none,
+    order: Annotated[int | None, typer.Option(
+        help="Model order: twice the number of modes [default: 4; with --orders, the lowest "
+        "order of the diagram holding every physical mode].", show_default=False)] = None,
+    orders: Annotated[str | None, typer.Option(
+        help="Stabilisation diagram over these orders: START:STOP:STEP (STOP included), e.g. "
+        "2:40:2, or a comma list.", show_default=False)] = None,
     columns: Annotated[int | None, typer.Option(
-        help="Column count c of H1 [default: N // 2].")] = None,
-    method: Annotated[str, typer.Option(help="era, mstd, ls, kung, tls-esprit, mstd-iter.")] = "mstd",
-    time_column: Annotated[int | None, typer.Option(
-        help="1-based column holding time (s); gives --dt.")] = None,
-    delimiter: Annotated[str, typer.Option(help="Field separator of a text file.")] = ",",
+        help="Column count c of H1 [default: min(N // 2, max(800, 20 x the largest order), "
+        "4000): half the record up to 1,600 samples, bounded beyond].",
+        show_default=False)] = None,
+    method: Annotated[str, typer.Option(help="mstd, era (joint over channels), or for one "
+                                        "channel ls, kung, tls-esprit, mstd-iter.")] = "mstd",
+    per_channel: Annotated[bool, typer.Option(
+        "--per-channel", help="Identify each channel on its own instead of jointly.")] = False,
+    tol_frequency: Annotated[float, typer.Option(
+        help="Stable: frequency within this fraction of the previous order's pole.")] = 0.01,
+    tol_damping: Annotated[float, typer.Option(
+        help="Stable: damping within this fraction of the previous order's pole.")] = 0.05,
+    min_mac: Annotated[float, typer.Option(
+        help="Stable (several channels): MAC with the previous order's shape at least this.")
+    ] = 0.98,
+    min_stable: Annotated[int | None, typer.Option(
+        help="Orders a physical mode must be stable in [default: a third of the orders, at "
+        "least 3].", show_default=False)] = None,
+    uncertainty: Annotated[int, typer.Option(
+        help="Parametric bootstrap records (e.g. 200): standard deviation, bias and interval of "
+        "each mode, beside the Cramér-Rao bound.")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the bootstrap noise.")] = 0,
+    confidence: Annotated[float, typer.Option(help="Level of the bootstrap interval.")] = 0.95,
     fmt: Annotated[str, typer.Option("--format", help="table, csv or json.")] = "table",
     plot: Annotated[str | None, typer.Option(
-        help="Write a singular-value plot to this file (.png, .pdf or .svg).",
-        show_default=False)] = None,
-    show: Annotated[int, typer.Option(help="Leading singular values printed.")] = 10,
+        help="Write a figure (.png, .pdf or .svg): the stabilisation diagram with the leading "
+        "singular values (with --orders), else the singular values.", show_default=False)
+    ] = None,
+    show: Annotated[int, typer.Option(min=0, help="Leading singular values printed.")] = 10,
 ) -> None:
-    """Identify modes of a measured free-decay or impulse response, channel by channel.
+    """Identify the modes of a measured free-decay or impulse response.
 
-    Prints frequency (Hz) and damping ratio of each oscillatory pole, in ascending frequency,
-    and the leading singular values of the decomposed Hankel matrix: a clear drop after the
+    Several channels (one column per sensor) are identified jointly by default: shared poles,
+    a complex mode shape per mode (with its MPC) and the MAC between the modes. Prints
+    frequency (Hz), damping ratio and energy (noise variances) of each mode, in ascending
+    frequency, and the leading singular values of the Hankel matrix: a clear drop after the
     order-th supports the order.
     """
     import json as _json
+    import warnings
 
-    import numpy as np
+    from threadpoolctl import threadpool_limits
 
+    from .api import IdentifyWarning
     from .api import identify as _identify
     from .datafile import read_record
     from .kernels import ESTIMATORS
 
-    if plot is not None:
-        plot_path = Path(plot)
-        if not plot.strip() or plot_path.suffix.lower() not in (".png", ".pdf", ".svg") \
-                or plot_path.is_dir():
-            raise UserError(f"--plot = {plot!r}: must name a .png, .pdf or .svg file")
     if fmt not in ("table", "csv", "json"):
-        raise _fail(f"--format = {fmt!r}: must be table, csv or json")
+        raise UserError(f"--format {fmt!r}: must be table, csv or json")
     if method not in ESTIMATORS:
-        raise _fail(f"--method = {method!r}: must be one of {', '.join(ESTIMATORS)}")
-    if order < 2 or order % 2:
-        raise _fail(f"--order = {order}: must be an even integer >= 2")
-    rec = read_record(data, dt=dt, time_column=time_column, delimiter=delimiter)
-    n = rec.samples.shape[0]
-    c = columns if columns is not None else n // 2
-    if c < order or n - c < order:
-        raise _fail(f"--columns = {c} with {n} samples gives H1 of {n - c} x {c}; both sides "
-                    f"must be >= --order {order} (the record needs at least {2 * order} samples)")
-    results = []
-    for j, name in enumerate(rec.channels):
-        r = _identify(rec.samples[:, j], dt=rec.dt, order=order, columns=c, method=method)
-        results.append((name, r))
-    if plot is not None:
-        from .plotting import plot_singular_values, save
+        raise UserError(f"--method {method!r}: must be one of {', '.join(ESTIMATORS)}")
+    if order is not None and (order < 2 or order % 2):
+        raise UserError(f"--order {order}: must be an even integer >= 2")
+    diagram = _identify_orders(orders)
+    plot_path = _identify_plot_path(plot)
+    rec = read_record(data, dt=dt, time_column=time_column,
+                      time_unit=time_unit.value if time_unit else None, delimiter=delimiter,
+                      variable=variable, start=start, stop=stop, decimate=decimate)
+    names = rec.channels
+    joint_ok = method in ("era", "mstd")
+    if len(names) > 1 and not per_channel and not joint_ok:
+        raise UserError(f"--method {method}: takes one channel; the {len(names)} channels are "
+                        "identified jointly by mstd or era, or pass --per-channel")
+    options = {"order": order, "orders": diagram, "columns": columns, "method": method,
+               "tol_frequency": tol_frequency, "tol_damping": tol_damping, "min_mac": min_mac,
+               "min_stable": min_stable, "uncertainty": uncertainty, "seed": seed,
+               "confidence": confidence, "detrend": detrend.value}
+    progress = _IdentifyProgress()
+    try:
+        with warnings.catch_warnings(record=True) as caught, threadpool_limits(1):
+            warnings.simplefilter("always", IdentifyWarning)
+            result = _identify(rec.samples, dt=rec.dt, axis=0,
+                               channel_axis=None if per_channel else 1,
+                               channel_names=None if per_channel else names,
+                               progress=progress, **options)
+    except ValueError as exc:
+        message = str(exc)
+        for key in ("order", "orders", "columns", "tol_frequency", "tol_damping", "min_mac",
+                    "min_stable", "uncertainty", "confidence"):
+            if message.startswith(key + "="):
+                message = f"--{key.replace('_', '-')} " + message[len(key) + 1:]
+        raise UserError(message) from None
+    finally:
+        progress.close()
+    for w in caught:
+        if issubclass(w.category, IdentifyWarning):
+            text = str(w.message)
+            if per_channel and text.startswith("record "):
+                k, _, rest = text[len("record "):].partition(": ")
+                text = f"channel {names[int(k)]}: {rest}"
+            typer.echo(f"mstd-bench: warning: {text}", err=True)
+    if plot_path is not None:
+        from .plotting import save
 
-        fig = plot_singular_values({nm: r.singular_values for nm, r in results}, order)
+        fig = _identify_figure(result, names, per_channel)
         try:
             save(fig, plot_path.with_suffix(""), (plot_path.suffix.lower()[1:],))
         except OSError as exc:
-            raise _fail(f"--plot {plot}: {exc.strerror or exc}") from None
+            raise UserError(f"--plot {plot}: {exc.strerror or exc}") from None
     if fmt == "json":
-        payload = {"file": str(data), "dt": rec.dt, "samples": n, "columns": c, "order": order,
-                   "method": method, "channels": [
-                       {"channel": nm,
-                        "modes": [{"mode": k + 1,
-                                   "frequency_hz": None if np.isnan(f) else float(f),
-                                   "damping": None if np.isnan(d) else float(d)}
-                                  for k, (f, d) in enumerate(zip(r.frequency_hz, r.damping,
-                                                                 strict=True))],
-                        "singular_values": r.singular_values[:show].tolist()}
-                       for nm, r in results]}
-        typer.echo(_json.dumps(payload, indent=2))
-        return
-    if fmt == "csv":
-        typer.echo("channel,mode,frequency_hz,damping")
-        for nm, r in results:
-            for k, (f, d) in enumerate(zip(r.frequency_hz, r.damping, strict=True)):
-                typer.echo(f"{nm},{k + 1},{float(f)!r},{float(d)!r}")
-        return
-    typer.echo(f"{data}: {n} samples, dt = {rec.dt:g} s, {method.upper()}, order {order}, "
-               f"H1 {n - c} x {c}")
-    for nm, r in results:
-        typer.echo(f"\nchannel {nm}")
-        typer.echo(f"  {'mode':>4}  {'frequency (Hz)':>16}  {'damping ratio':>14}")
-        for k, (f, d) in enumerate(zip(r.frequency_hz, r.damping, strict=True)):
-            typer.echo(f"  {k + 1:>4}  {f:>16.8g}  {d:>14.6g}")
-        sv = ", ".join(f"{v:.4g}" for v in r.singular_values[:show])
-        typer.echo(f"  leading singular values: {sv}")
+        typer.echo(_json.dumps(_identify_json(data, rec, result, names, per_channel, options),
+                               indent=1))
+    elif fmt == "csv":
+        typer.echo(_identify_csv(result, names, per_channel))
+    else:
+        _identify_table(data, rec, result, names, per_channel, show)
 
 
 @_command

@@ -224,14 +224,26 @@ def plot_efficiency(summary: pd.DataFrame, title: str | None = None, x: str = "c
     return fig
 
 
-def plot_singular_values(values: dict, order: int) -> Figure:
-    """Singular values of each channel's Hankel matrix (log scale) with the order marked."""
+#: Leading singular values drawn: enough to see where the signal ends and the noise floor starts.
+SV_SHOWN = 48
+
+
+def plot_singular_values(values: dict, order: int, count: int = SV_SHOWN) -> Figure:
+    """The ``count`` leading singular values of each Hankel matrix (log scale), the order marked.
+
+    Parameters
+    ----------
+    values : dict
+        Label (a channel, or the joint record) -> singular values, descending.
+    order : int
+        Drawn as a dashed line after the order-th value: a drop there supports the order.
+    """
     fig = Figure(figsize=(6, 4), layout="constrained")
     ax = fig.subplots()
     for k, (name, sv) in enumerate(values.items()):
-        idx = range(1, len(sv) + 1)
-        ax.semilogy(idx, sv, "o-", markersize=3, color=_PALETTE[k % len(_PALETTE)],
-                    label=str(name))
+        sv = np.asarray(sv)[:count]
+        ax.semilogy(np.arange(1, len(sv) + 1), sv, "o-", markersize=3,
+                    color=_PALETTE[k % len(_PALETTE)], label=str(name))
     ax.axvline(order + 0.5, color="black", linestyle="--", linewidth=0.8,
                label=f"order {order}")
     ax.set_xlabel("index")
@@ -241,5 +253,79 @@ def plot_singular_values(values: dict, order: int) -> Figure:
     return fig
 
 
+#: Marker, colour and label of each stability class of a stabilisation diagram.
+_STABILITY_STYLE = {
+    "new": (".", "0.65", "new"),
+    "frequency": ("1", "tab:blue", "stable frequency"),
+    "damping": ("x", "tab:orange", "stable frequency and damping"),
+    "shape": ("+", "tab:purple", "stable frequency and shape"),
+    "stable": ("o", "tab:red", "stable: frequency, damping (and shape)"),
+}
+
+
+def plot_stabilisation(panels: list, count: int = SV_SHOWN) -> Figure:
+    """Stabilisation diagrams: every pole's frequency against its order, by stability class,
+    with the leading singular values beside each on the same vertical scale (index k against
+    order k: order n uses the first n).
+
+    Parameters
+    ----------
+    panels : list of (str, bench.identification.RecordResult)
+        A title and a record identified with a diagram (``stabilisation`` set); one row each.
+
+    Returns
+    -------
+    Figure
+        Physical modes are marked by dotted lines at their mean frequency, the order the modes
+        are reported from by a dashed line.
+    """
+    fig = Figure(figsize=(10, 1.0 + 4.2 * len(panels)), layout="constrained")
+    axes = fig.subplots(len(panels), 2, squeeze=False, width_ratios=(4, 1), sharey="row")
+    for (title, rec), (ax, sv_ax) in zip(panels, axes, strict=True):
+        st = rec.stabilisation
+        for cls, (marker, col, _label) in _STABILITY_STYLE.items():
+            sel = st.stability == cls
+            hollow = cls == "stable"
+            ax.plot(st.frequency_hz[sel], st.order[sel], marker, linestyle="", color=col,
+                    markersize=5 if hollow else 6, markerfacecolor="none" if hollow else col)
+        phys = st.mode > 0
+        ax.plot(st.frequency_hz[phys], st.order[phys], "o", linestyle="", color="tab:red",
+                markersize=5)
+        for m in range(len(rec.poles)):
+            ax.axvline(rec.cluster["frequency_mean"][m], color="tab:red", linestyle=":",
+                       linewidth=0.8)
+        if len(rec.poles):
+            listing = "\n".join(f"{m + 1}: {rec.cluster['frequency_mean'][m]:.5g} Hz, "
+                                 f"damping {rec.cluster['damping_mean'][m]:.3g}"
+                                 for m in range(len(rec.poles)))
+            ax.text(0.99, 0.02, "physical modes (mean over orders)\n" + listing,
+                    transform=ax.transAxes, ha="right", va="bottom", fontsize=7,
+                    bbox={"facecolor": "white", "edgecolor": "0.7", "alpha": 0.9})
+        ax.axhline(rec.order, color="black", linestyle="--", linewidth=0.7)
+        ax.set_xlim(0.0, 0.5 / rec.dt)
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_ylabel("model order")
+        ax.set_title(f"{title}: {rec.method.upper()}, columns {rec.columns}, "
+                     f"{len(rec.poles)} physical mode(s), reported at order {rec.order}",
+                     fontsize=9)
+        ax.grid(alpha=0.3)
+        sv = np.asarray(rec.singular_values)[:max(count, max(st.orders))]
+        sv_ax.semilogx(sv, np.arange(1, len(sv) + 1), "o-", markersize=3, color="tab:gray")
+        sv_ax.axhline(rec.order, color="black", linestyle="--", linewidth=0.7)
+        sv_ax.set_xlabel("k-th singular value\n(k on the order axis)")
+        sv_ax.grid(alpha=0.3, which="both")
+        top = max(max(st.orders), rec.order) + 1
+        ax.set_ylim(0.0, top)
+    handles = [Line2D([], [], marker=m, linestyle="", color=c,
+                      markerfacecolor="none" if k == "stable" else c, label=lab)
+               for k, (m, c, lab) in _STABILITY_STYLE.items()]
+    handles.append(Line2D([], [], marker="o", linestyle="", color="tab:red",
+                          label="stable, in a physical mode (dotted: its mean frequency)"))
+    handles.append(Line2D([], [], linestyle="--", color="black", linewidth=0.7,
+                          label="order the modes are reported from"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8, frameon=False)
+    return fig
+
+
 __all__ = ["MAX_ROWS", "colour", "plot_differences", "plot_efficiency", "plot_singular_values",
-           "save"]
+           "plot_stabilisation", "save"]
