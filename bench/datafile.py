@@ -45,8 +45,10 @@ TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
 #: Sampling intervals accepted (s).
 DT_RANGE = (1e-12, 1e12)
 
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?|nan|inf|infinity)",
+# unambiguous (no two ways to match a run of digits), so a long field cannot make it backtrack
+_NUMBER = re.compile(r"[+-]?(?:(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)",
                      re.ASCII | re.IGNORECASE)
+_NUMBER_CHARS = frozenset("0123456789_.,+-eE")
 _TIME_NAME = re.compile(
     r"(?:t|time|times|zeit|tiempo|temps)"
     r"(?:[\s_-]*[\(\[]?\s*(s|sec|secs|seconds|ms|msec|us|usec|µs|μs)\s*[\)\]]?)?",
@@ -105,6 +107,10 @@ def parse_delimiter(text: str | None) -> object:
     return text
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
 def _shown(value: str, width: int = 40) -> str:
     """A cell for a message: its repr, cut to ``width`` characters."""
     value = value.strip()
@@ -134,20 +140,20 @@ def _numeric_looking(field: str) -> bool:
     """A field made of digits and number punctuation only (``1_000``, ``1,5``, ``1.2.3``): a
     mistyped number, never a channel name."""
     f = field.strip().strip('"')
-    return bool(re.fullmatch(r"[0-9_.,+\-eE]*[0-9][0-9_.,+\-eE]*", f, re.ASCII))
+    return bool(f) and set(f) <= _NUMBER_CHARS and any(ch.isdigit() for ch in f)
 
 
 def _sniff(lines: list[str]):
     """The delimiter of a text file from its first content lines (see :func:`parse_delimiter`):
-    the first of tab, ';', ',' and '|' that splits every sampled data line into the same number
-    (2 or more) of fields, else whitespace."""
-    data = lines[1:] or lines
+    the first of tab, ';', ',' and '|' that splits at least half the sampled lines into the same
+    number (2 or more) of fields, else whitespace."""
     for cand in ("\t", ";", ",", "|"):
         try:
-            counts = {len(_fields(ln, cand)) for ln in data}
+            counts = [len(_fields(ln, cand)) for ln in lines]
         except ValueError:
             continue
-        if len(counts) == 1 and counts.pop() >= 2:
+        common = max(set(counts), key=lambda k: (counts.count(k), k))
+        if common >= 2 and 2 * counts.count(common) >= len(counts):  # most lines agree
             return cand
     return None
 
@@ -189,9 +195,15 @@ class _TextReader:
             for line in stream:
                 line_no += 1
                 yield line_no, line
-        except UnicodeDecodeError as exc:
-            raise DataError(f"{self.path}: is not UTF-8 text (line {line_no + 1}: {exc.reason})"
-                            ) from None
+        except UnicodeDecodeError:
+            try:  # the stream decodes in blocks: find the byte and its line
+                self.raw.decode("utf-8-sig")
+            except UnicodeDecodeError as exc:
+                bom = 3 if self.raw.startswith(b"\xef\xbb\xbf") else 0
+                line = self.raw.count(b"\n", 0, exc.start + bom) + 1
+                raise DataError(f"{self.path}: is not UTF-8 text (line {line}, byte "
+                                f"{exc.start + bom + 1}: {exc.reason})") from None
+            raise DataError(f"{self.path}: is not UTF-8 text (line {line_no + 1})") from None
 
     def read(self) -> tuple[list[str] | None, np.ndarray]:
         """Header names (or None) and the data (rows, columns); :meth:`line_of` finds a row's
@@ -220,6 +232,7 @@ class _TextReader:
             data_lines = itertools.chain(head[1:], lines)
         chunks, width = [], None
         self.first_data = None
+        self.header_line = None if header is not None else first_no
         while True:
             block = list(itertools.islice(data_lines, CHUNK))
             if not block:
@@ -237,8 +250,8 @@ class _TextReader:
         if header is not None:
             if len(header) != data.shape[1]:
                 raise DataError(
-                    f"{self.path}: row {first_no} (the header) has {len(header)} names but the "
-                    f"data rows have {data.shape[1]} fields (delimiter "
+                    f"{self.path}: row {first_no} (the header) has {_count(len(header), 'name')} "
+                    f"but the data rows have {_count(data.shape[1], 'field')} (delimiter "
                     f"{_DELIMITER_NAMES.get(d, repr(d))}); a name must not contain the "
                     "delimiter")
             for j, name in enumerate(header):
@@ -296,12 +309,12 @@ class _TextReader:
                             f"contains {_DELIMITER_NAMES[other]}: pass --delimiter "
                             f"{_DELIMITER_NAMES[other]}")
             if len(fields) != width:
-                raise DataError(f"{self.path}: row {no} has {len(fields)} fields, expected "
-                                f"{width} (delimiter {name})")
+                raise DataError(f"{self.path}: row {no} has {_count(len(fields), 'field')}, "
+                                f"expected {width} (delimiter {name})")
             for j, field in enumerate(fields):
                 if not _is_number(field):
                     what = "an empty field" if not field.strip() else _shown(field)
-                    first = no == self.first_data
+                    first = no == self.header_line
                     raise DataError(
                         f"{self.path}: row {no}, column {j + 1}: {what} is not a number"
                         + _hint(field)
@@ -426,7 +439,7 @@ def parse_bound(text, name: str):
     s = str(text).strip()
     if re.fullmatch(r"[+-]?\d+", s, re.ASCII):
         return "samples", int(s)
-    m = re.fullmatch(r"([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(s|ms|us)", s, re.ASCII)
+    m = re.fullmatch(r"([+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)\s*(s|ms|us)", s, re.ASCII)
     if m is None:
         raise DataError(f"{name} {text!r}: must be a sample number (e.g. 500) or a time with its "
                         "unit (e.g. 2.5s, 300ms, 40us)")
