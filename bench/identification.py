@@ -57,7 +57,6 @@ import threading
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
 
 from .kernels.mstd import shift_matrix
@@ -164,13 +163,13 @@ def hankel_gram_channels(y: np.ndarray, columns: int) -> np.ndarray:
     r = n - columns
     if not 1 <= columns < n:
         raise ValueError(f"columns={columns} must be in 1 .. {n - 1} for {n} samples")
-    length = scipy.fft.next_fast_len(n, real=True)
+    length = _fast_length(n)
     diag = np.zeros((m, m))  # diag[i, d] = G[i, i + d], valid for i + d <= c
     for o in range(p):
         x = y[:, o]
-        spec = scipy.fft.rfft(x, length)
-        head = scipy.fft.rfft(x[:r], length)
-        first = scipy.fft.irfft(np.conj(head) * spec, length)[:m]
+        spec = np.fft.rfft(x, length)
+        head = np.fft.rfft(x[:r], length)
+        first = np.fft.irfft(np.conj(head) * spec, length)[:m]
         pad = np.concatenate([x, np.zeros(m)])
         win = sliding_window_view(pad, m)  # win[k, d] = y[k + d]
         corr = np.zeros((m, m))
@@ -186,6 +185,22 @@ def hankel_gram_channels(y: np.ndarray, columns: int) -> np.ndarray:
     skew[valid] = diag[valid]  # skew[i, d] is g[i, i + d]
     upper = np.triu(g)  # the lower triangle of g was never written
     return upper + np.triu(upper, 1).T
+
+
+def _fast_length(n: int) -> int:
+    """The smallest 2^a 3^b 5^c >= n: an FFT length numpy's pocketfft handles fast."""
+    best = 1 << max(int(n - 1).bit_length(), 0)
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            p = p35
+            while p < n:
+                p *= 2
+            best = min(best, p)
+            p35 *= 3
+        p5 *= 5
+    return best
 
 
 # ------------------------------------------------------------------ realisation of one order
@@ -804,7 +819,8 @@ def mode_energy(s: np.ndarray, c: np.ndarray, noise_sigma: np.ndarray, dt: float
     tens at most; see :data:`MIN_ENERGY`).
     """
     out = np.zeros(len(s))
-    w2 = 1.0 / np.asarray(noise_sigma, float) ** 2
+    with np.errstate(divide="ignore"):  # an exact fit: no noise, infinitely many variances
+        w2 = 1.0 / np.asarray(noise_sigma, float) ** 2
     for start in range(0, samples, BLOCK):
         t = np.arange(start, min(start + BLOCK, samples)) * dt
         for m in range(len(s)):

@@ -339,3 +339,87 @@ def table(rows: list[dict]) -> pd.DataFrame:
                                          df["estimates_per_second"]
                                          / base["estimates_per_second"].iloc[0], np.nan)
     return df
+
+
+_IDENTIFY_SCRIPT = """
+import resource, sys
+from bench.cli import app
+out, args = sys.argv[1], sys.argv[2:]
+try:
+    app(args, standalone_mode=False)
+except SystemExit:
+    pass
+with open(out, "w") as f:
+    f.write(str(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))
+"""
+
+
+def identify_speed(samples: tuple[int, ...] = (10_000, 100_000), channels: tuple[int, ...] = (1, 3),
+                   order: int = 8, repeats: int = 3, log: Callable[[str], None] = lambda _: None,
+                   workdir: Path | None = None) -> list[dict]:
+    """Time and peak memory of identifying a long record, by the command and by the function.
+
+    For each record length and channel count a synthetic free decay (modes at 5, 12 and 31 Hz,
+    damping 1-2 %, dt = 1 ms, white noise of 1 % of the first mode's amplitude, drawn from
+    ``default_rng([2026, N, p])``) is written as ``.npy``. ``command``: ``mstd-bench identify
+    REC.npy --dt 0.001 --order ORDER`` at the default column count, each of ``repeats`` runs in
+    a fresh Python process, wall time from start to exit (start-up, imports, reading,
+    identification and printing) and the process's peak resident memory. ``function``:
+    :func:`bench.identify` on the array in this process (one BLAS thread, as the command), the
+    median of ``repeats`` calls. Nothing here is asserted by a test.
+
+    Returns
+    -------
+    list of dict
+        Tidy rows: ``section`` ("identify"), ``variant``, ``samples``, ``channels``, ``order``,
+        ``columns``, ``seconds`` (median) with ``seconds_min`` / ``seconds_max``, ``repeats``,
+        ``peak_rss_mib`` (command only) and ``command``.
+    """
+    import shlex
+    import tempfile
+
+    from threadpoolctl import threadpool_limits
+
+    from .api import identify
+    from .identification import default_columns
+    from .signals import Mode, SignalModel
+
+    rows = []
+    tmp = Path(workdir) if workdir is not None else Path(tempfile.mkdtemp(prefix="mstd-id-"))
+    for n in samples:
+        for p in channels:
+            model = SignalModel((Mode(1.0, 5.0, 0.01), Mode(0.7, 12.0, 0.02),
+                                 Mode(0.4, 31.0, 0.015)), 1e-3, n, "Hz")
+            shape = np.array([1.0, -0.6, 0.3, 0.8][:p])
+            y = model.clean()[:, None] * shape + 0.01 * np.random.default_rng(
+                [2026, n, p]).standard_normal((n, p))
+            rec = tmp / f"record_{n}x{p}.npy"
+            np.save(rec, y)
+            args = ["identify", str(rec), "--dt", "0.001", "--order", str(order)]
+            cmd = shlex.join(["mstd-bench", *args])
+            times, peaks = [], []
+            for k in range(repeats):
+                log(f"identify: {cmd} ({k + 1}/{repeats}) ...")
+                out = tmp / "rss.txt"
+                t0 = time.perf_counter()
+                subprocess.run([sys.executable, "-c", _IDENTIFY_SCRIPT, str(out), *args],
+                               check=True, capture_output=True)
+                times.append(time.perf_counter() - t0)
+                peaks.append(int(out.read_text()) / 1024.0)
+            base = {"section": "identify", "samples": n, "channels": p, "order": order,
+                    "columns": default_columns(n, order), "repeats": repeats}
+            rows.append({**base, "variant": "command", "seconds": float(np.median(times)),
+                         "seconds_min": float(min(times)), "seconds_max": float(max(times)),
+                         "peak_rss_mib": float(max(peaks)), "command": cmd})
+            times = []
+            with threadpool_limits(1):
+                for _ in range(repeats):
+                    t0 = time.perf_counter()
+                    identify(y, dt=1e-3, order=order, axis=0, channel_axis=1)
+                    times.append(time.perf_counter() - t0)
+            rows.append({**base, "variant": "function", "seconds": float(np.median(times)),
+                         "seconds_min": float(min(times)), "seconds_max": float(max(times)),
+                         "peak_rss_mib": np.nan,
+                         "command": f"bench.identify(y, dt=1e-3, order={order}, axis=0, "
+                                    "channel_axis=1)"})
+    return rows
