@@ -815,9 +815,14 @@ def identify(
         raise UserError(f"--order {order}: must be an even integer >= 2")
     diagram = _identify_orders(orders)
     plot_path = _identify_plot_path(plot)
-    rec = read_record(data, dt=dt, time_column=time_column,
-                      time_unit=time_unit.value if time_unit else None, delimiter=delimiter,
-                      variable=variable, start=start, stop=stop, decimate=decimate)
+    progress = _IdentifyProgress()
+    try:
+        rec = read_record(data, dt=dt, time_column=time_column,
+                          time_unit=time_unit.value if time_unit else None, delimiter=delimiter,
+                          variable=variable, start=start, stop=stop, decimate=decimate,
+                          progress=progress)
+    finally:
+        progress.close()
     names = rec.channels
     joint_ok = method in ("era", "mstd")
     if len(names) > 1 and not per_channel and not joint_ok:
@@ -827,7 +832,6 @@ def identify(
                "tol_frequency": tol_frequency, "tol_damping": tol_damping, "min_mac": min_mac,
                "min_stable": min_stable, "uncertainty": uncertainty, "seed": seed,
                "confidence": confidence, "detrend": detrend.value}
-    progress = _IdentifyProgress()
     try:
         with warnings.catch_warnings(record=True) as caught, threadpool_limits(1):
             warnings.simplefilter("always", IdentifyWarning)

@@ -173,8 +173,9 @@ def _hint(field: str) -> str:
 class _TextReader:
     """One pass over a text record: header, delimiter, then the data in chunks of lines."""
 
-    def __init__(self, path: Path, delimiter):
+    def __init__(self, path: Path, delimiter, progress=None):
         self.path = path
+        self.progress = progress
         try:
             raw = read_bounded(path, DATA_LIMIT)
         except ReadError as exc:
@@ -231,6 +232,7 @@ class _TextReader:
             header = fields
             data_lines = itertools.chain(head[1:], lines)
         chunks, width = [], None
+        total = self.raw.count(b"\n") + 1
         self.first_data = None
         self.header_line = None if header is not None else first_no
         while True:
@@ -243,6 +245,8 @@ class _TextReader:
             if arr.size:
                 width = arr.shape[1]
                 chunks.append(arr)
+            if self.progress is not None:
+                self.progress("reading lines", min(block[-1][0], total), total)
         if not chunks:
             raise DataError(f"{self.path}: a header but no data rows" if header
                             else f"{self.path}: no data rows")
@@ -458,7 +462,7 @@ def check_dt(dt, name: str = "--dt") -> float:
 def read_record(path: str | Path, *, dt: float | None = None,
                 time_column: int | str | None = None, time_unit: str | None = None,
                 delimiter: str | None = "auto", variable: str | None = None,
-                start=None, stop=None, decimate: int | None = None) -> Record:
+                start=None, stop=None, decimate: int | None = None, progress=None) -> Record:
     """Read a record file (see the module docstring for the formats).
 
     Parameters
@@ -485,6 +489,8 @@ def read_record(path: str | Path, *, dt: float | None = None,
         Keep every ``decimate``-th sample after a zero-phase FIR anti-aliasing filter
         (:func:`scipy.signal.decimate`): modes above about 0.8 times the new Nyquist frequency
         are removed.
+    progress : callable, optional
+        ``progress(stage, done, total)`` as the lines of a text file are read.
 
     Raises
     ------
@@ -505,7 +511,7 @@ def read_record(path: str | Path, *, dt: float | None = None,
     else:
         if variable is not None:
             raise DataError(f"--variable {variable}: only for .npz and .mat files")
-        reader = _TextReader(path, parse_delimiter(delimiter))
+        reader = _TextReader(path, parse_delimiter(delimiter), progress)
         header, data = reader.read()
 
     def row_name(i: int) -> str:

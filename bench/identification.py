@@ -408,8 +408,9 @@ def _batch_poles(y: np.ndarray, columns: int, order: int, method: str) -> np.nda
     from .kernels.subspace import eigvals_or_nan
 
     b, n_samp, p = y.shape
-    if method not in ("era", "mstd"):
-        return estimate_poles(y[..., 0], columns, order, (method,))[method].poles
+    if method not in ("era", "mstd"):  # a full SVD per record: in the helper thread
+        return _in_thread(lambda: estimate_poles(y[..., 0], columns, order, (method,))[method]
+                          .poles)
     m = columns + 1
     size = columns if method == "era" else m
     g = grams(y, columns)
@@ -621,7 +622,7 @@ def bootstrap(fitted: np.ndarray, noise_sigma: np.ndarray, modes: np.ndarray, *,
 
     n_samp, p = fitted.shape
     out = np.empty((replicates, len(modes)), complex)
-    block = _gram_block(columns + 1) if method in ("era", "mstd") else 4
+    block = _gram_block(columns + 1) if method in ("era", "mstd") else 1
     for start in range(0, replicates, block):
         ks = np.arange(start, min(start + block, replicates))
         y = fitted[None] + standard_noise(seed, ks, n_samp, (p,)) * noise_sigma
@@ -856,7 +857,7 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
 
     stab = stats = None
     if settings.orders:
-        stab, local = _diagram(at, settings, dt, p)
+        stab, local = _diagram(at, settings, dt, p, progress)
         while True:  # drop the modes that do not stand out of the noise, then re-pick
             order, stats = _modes_of(stab, local, settings)
             fit = _fit_order(y, at(order), dt)
@@ -934,7 +935,8 @@ def _offset_notes(z, mean, std, n_samp) -> list[str]:
     return out
 
 
-def _diagram(at, settings: Settings, dt: float, p: int) -> tuple[Stabilisation, np.ndarray]:
+def _diagram(at, settings: Settings, dt: float, p: int,
+             progress=None) -> tuple[Stabilisation, np.ndarray]:
     """The stabilisation diagram of ``settings.orders`` with its physical modes, and each
     pole's index among its order's oscillatory poles."""
     orders = settings.orders
@@ -942,7 +944,9 @@ def _diagram(at, settings: Settings, dt: float, p: int) -> tuple[Stabilisation, 
     prev = (np.empty(0), np.empty(0), None)
     member = []  # poles taking part in the clustering: stable ones and their partners
     offset = prev_offset = 0
-    for n in orders:
+    for done, n in enumerate(orders):
+        if progress is not None:
+            progress("orders", done, len(orders))
         z, phi = at(n, True) if p > 1 else (at(n), None)
         osc = np.isfinite(z) & (z.imag > 0)
         s = _continuous(z[osc], dt)
