@@ -124,7 +124,10 @@ def grams(y: np.ndarray, columns: int) -> np.ndarray:
         flat = np.ascontiguousarray(np.swapaxes(y, 1, 2)).reshape(b * p, n)
         g = hankel_gram(flat, r, m).reshape(b, p, m, m).sum(axis=1)
         return 0.5 * (g + np.swapaxes(g, 1, 2))
-    return np.stack([hankel_gram_channels(y[k], columns) for k in range(b)])
+    out = np.empty((b, m, m))
+    for k in range(b):
+        out[k] = hankel_gram_channels(y[k], columns)
+    return out
 
 
 def hankel_gram_channels(y: np.ndarray, columns: int) -> np.ndarray:
@@ -164,27 +167,27 @@ def hankel_gram_channels(y: np.ndarray, columns: int) -> np.ndarray:
     if not 1 <= columns < n:
         raise ValueError(f"columns={columns} must be in 1 .. {n - 1} for {n} samples")
     length = _fast_length(n)
-    diag = np.zeros((m, m))  # diag[i, d] = G[i, i + d], valid for i + d <= c
+    first = np.zeros(m)
+    corr = np.zeros((m, m))  # corr[i, d], summed over channels; row 0 stays zero
     for o in range(p):
         x = y[:, o]
         spec = np.fft.rfft(x, length)
         head = np.fft.rfft(x[:r], length)
-        first = np.fft.irfft(np.conj(head) * spec, length)[:m]
+        first += np.fft.irfft(np.conj(head) * spec, length)[:m]
         pad = np.concatenate([x, np.zeros(m)])
         win = sliding_window_view(pad, m)  # win[k, d] = y[k + d]
-        corr = np.zeros((m, m))
-        # corr[i] = sum_{k < i} (y[k + r] y[k + r + d] - y[k] y[k + d])
-        np.cumsum(x[r:r + m - 1, None] * win[r:r + m - 1] - x[:m - 1, None] * win[:m - 1],
-                  axis=0, out=corr[1:])
-        diag += first[None, :] + corr
-    g = np.empty((m, m))
-    flat = g.reshape(-1)
-    skew = as_strided(flat, shape=(m, m), strides=((m + 1) * flat.itemsize, flat.itemsize))
-    idx = np.arange(m)
-    valid = idx[:, None] + idx[None, :] < m
-    skew[valid] = diag[valid]  # skew[i, d] is g[i, i + d]
-    upper = np.triu(g)  # the lower triangle of g was never written
-    return upper + np.triu(upper, 1).T
+        # corr[i] = sum_{k < i} (y[k + r] y[k + r + d] - y[k] y[k + d]); one cumsum below
+        corr[1:] += x[r:r + m - 1, None] * win[r:r + m - 1]
+        corr[1:] -= x[:m - 1, None] * win[:m - 1]
+    np.cumsum(corr, axis=0, out=corr)
+    corr += first[None, :]  # corr[i, d] is now G[i, i + d] wherever i + d <= c
+    buf = np.empty(m * m + m)  # room for the skewed view's wrapped, unused entries
+    skew = as_strided(buf, shape=(m, m), strides=((m + 1) * buf.itemsize, buf.itemsize))
+    skew[:] = corr  # skew[i, d] is g[i, i + d] for i + d < m; the rest lands below the diagonal
+    g = buf[:m * m].reshape(m, m)
+    lower = np.tri(m, k=-1, dtype=bool)
+    g[lower] = g.T[lower]  # exactly symmetric: the upper triangle mirrored
+    return g
 
 
 def _fast_length(n: int) -> int:
@@ -395,14 +398,26 @@ def mac(a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
 # ------------------------------------------------------------------ batched poles of one order
 
 
-def _batch_poles(y: np.ndarray, columns: int, order: int, method: str) -> np.ndarray:
+#: Convergence tolerance of the bootstrap's leading subspaces (the sine of the angle to the
+#: exact one, by Davis–Kahan): far below any spread a bootstrap measures, and reachable where
+#: the kernels' 1e-13 is not (the Gram's rounding, about eps * lambda_1, exceeds 1e-13 times the
+#: gap when the modes' singular values span more than a few hundred).
+BOOTSTRAP_TOL = 1e-8
+#: Filter steps before a bootstrap matrix falls back to LAPACK: a gap as wide as a signal
+#: subspace's converges in under 5; an order that ends inside the noise floor (no gap) never
+#: does, and there LAPACK is quicker than 60 steps.
+BOOTSTRAP_STEPS = 8
+
+
+def _batch_poles(y: np.ndarray, columns: int, order: int, method: str,
+                 tol: float = BOOTSTRAP_TOL) -> np.ndarray:
     """Discrete poles of ``order`` for a batch of records, shape (B, order), NaN where none.
 
-    ``y`` has shape (B, N, p). ERA and MSTD: each record's Gram matrix
-    (:func:`hankel_gram_channels`), its ``order`` leading eigenvectors by the fast exact
-    subspace iteration :func:`bench.kernels.top_eigh` (a matrix that fails its convergence
-    test is decomposed in full by LAPACK), then the state matrix as in :class:`Realisation`.
-    The other estimators (one channel only) go through :func:`bench.kernels.estimate_poles`.
+    ``y`` has shape (B, N, p). ERA and MSTD: each record's Gram matrix (:func:`grams`), its
+    ``order`` leading eigenvectors by the fast subspace iteration
+    :func:`bench.kernels.top_eigh` to ``tol`` (a matrix that fails its convergence test is
+    decomposed in full by LAPACK), then the state matrix as in :class:`Realisation`. The
+    other estimators (one channel only) go through :func:`bench.kernels.estimate_poles`.
     """
     from .kernels import estimate_poles, top_eigh
     from .kernels.subspace import eigvals_or_nan
@@ -415,7 +430,7 @@ def _batch_poles(y: np.ndarray, columns: int, order: int, method: str) -> np.nda
     size = columns if method == "era" else m
     g = grams(y, columns)
     mats = np.ascontiguousarray(g[:, :size, :size])
-    w, v, ok = top_eigh(mats, order)
+    w, v, ok = top_eigh(mats, order, tol=tol, max_steps=BOOTSTRAP_STEPS)
     w, v = w[:, :order], v[:, :, :order]
     for k in np.flatnonzero(~ok):  # the exact fallback, as in bench.kernels.era_mstd
         wk, vk = _eigh_descending(mats[k])
@@ -891,7 +906,8 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
     energy = np.full(m_count, np.nan)
     ok = np.isfinite(poles)
     energy[ok] = mode_energy(poles[ok], resid[ok], sigma, dt, n_samp)
-    if settings.detrend == "none" and peak > 0:
+    if settings.detrend == "none" and peak > 0 and (stab is None or settings.order is not None):
+        # (a diagram's own choice of order already has room for an offset's pole)
         notes += _offset_notes(fit["z"], raw_mean, raw_std, n_samp)
     unc = None
     if settings.uncertainty and ok.any():
@@ -923,9 +939,10 @@ def _offset_notes(z, mean, std, n_samp) -> list[str]:
     slow = z[(z.imag == 0) & (z.real > 0)]
     slow = slow[np.abs(np.log(slow)) * n_samp < 1.0]
     if len(slow):
-        out.append(f"a real pole at z = {slow[0].real:.6g} (a constant offset or a drift slower "
-                   "than the record) takes one order of the model and may cost a mode: "
-                   "detrending (mean or linear) removes it first")
+        out.append(f"a real pole at z = {slow[0].real:.6g} (a constant offset, or a drift slower "
+                   "than the record) takes one of the order's poles and may cost a mode: raise "
+                   "the order by 2 to keep it in the model (a stabilisation diagram does), or "
+                   "detrend (mean or linear) to remove it first")
     big = np.abs(mean) > OFFSET_RATIO * std
     if big.any() and not len(slow):
         o = int(np.argmax(big))
