@@ -735,7 +735,7 @@ def identify(
         help="Time column (1-based number or header name); gives --dt. A header name such as "
         "time, t, time_s or 't (ms)' is found without it.", show_default=False)] = None,
     time_unit: Annotated[_TimeUnit | None, typer.Option(
-        help="Unit of the time column [default: the header's, else s].",
+        help="Unit of the time column (default: the header's, else s).",
         show_default=False)] = None,
     delimiter: Annotated[str, typer.Option(
         help="Field separator of a text file: auto, one character, '\\t' (or tab), space.")
@@ -754,14 +754,14 @@ def identify(
     detrend: Annotated[_Detrend, typer.Option(
         help="Remove each channel's mean or least-squares line first.")] = _Detrend.none,
     order: Annotated[int | None, typer.Option(
-        help="Model order: twice the number of modes [default: 4; with --orders, the lowest "
-        "order of the diagram holding every physical mode].", show_default=False)] = None,
+        help="Model order: twice the number of modes (default: 4; with --orders, the lowest "
+        "order of the diagram holding every physical mode).", show_default=False)] = None,
     orders: Annotated[str | None, typer.Option(
         help="Stabilisation diagram over these orders: START:STOP:STEP (STOP included), e.g. "
         "2:40:2, or a comma list.", show_default=False)] = None,
     columns: Annotated[int | None, typer.Option(
-        help="Column count c of H1 [default: min(N // 2, max(800, 20 x the largest order), "
-        "4000): half the record up to 1,600 samples, bounded beyond].",
+        help="Column count c of H1 (default: min(N // 2, max(800, 20 x the largest order), "
+        "4000): half the record up to 1,600 samples, bounded beyond; at most 4000).",
         show_default=False)] = None,
     method: Annotated[str, typer.Option(help="mstd, era (joint over channels), or for one "
                                         "channel ls, kung, tls-esprit, mstd-iter.")] = "mstd",
@@ -775,8 +775,8 @@ def identify(
         help="Stable (several channels): MAC with the previous order's shape at least this.")
     ] = 0.98,
     min_stable: Annotated[int | None, typer.Option(
-        help="Orders a physical mode must be stable in [default: a third of the orders, at "
-        "least 3].", show_default=False)] = None,
+        help="Orders a physical mode must be stable in (default: a third of the orders, at "
+        "least 3).", show_default=False)] = None,
     uncertainty: Annotated[int, typer.Option(
         help="Parametric bootstrap records (e.g. 200): standard deviation, bias and interval of "
         "each mode, beside the Cramér-Rao bound.")] = 0,

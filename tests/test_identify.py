@@ -555,3 +555,34 @@ def test_era_agrees_with_python_control():
     np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(sysd.A)),
                                np.sort_complex(ours.poles), rtol=1e-10)
     np.testing.assert_allclose(s_ctrl[:10], ours.singular_values[:10], rtol=1e-10)
+
+
+def test_a_long_lapack_call_does_not_hold_back_ctrl_c():
+    # a signal handler runs only in the main thread between bytecodes: the decomposition runs
+    # in a helper thread that the main thread waits on in short steps
+    g = np.random.default_rng([16, 0]).standard_normal((1500, 1500))
+    g = g @ g.T
+    with pytest.raises(ZeroDivisionError):  # the helper's exceptions reach the caller
+        ident._in_thread(lambda: 1 / 0)
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    try:
+        with threadpool_limits(1):
+            signal.setitimer(signal.ITIMER_REAL, 0.05)
+            t0 = time.monotonic()
+            with pytest.raises(KeyboardInterrupt):
+                ident._eigh_descending(g)  # about a second of LAPACK on one core
+            assert time.monotonic() - t0 < 0.5
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def test_help_states_the_default_column_count():
+    res = runner.invoke(app, ["identify", "--help"], env={"COLUMNS": "200"})
+    assert res.exit_code == 0
+    text = " ".join(res.output.split())
+    assert "min(N // 2, max(800, 20 x the largest order), 4000)" in text
