@@ -303,15 +303,16 @@ def _modes(raw: Any, unit: str, dt: float, source: str | None,
 
 
 def _columns(raw: Any, samples: int, order: int, outputs: int, inputs: int,
+             methods: tuple[str, ...],
              source: str | None) -> tuple[tuple[int, ...], tuple[float, ...] | None]:
     """The column counts (and fractions, if given so), each checked against
-    :func:`column_range` before any is listed."""
+    :func:`column_range` (of the study's methods) before any is listed."""
     field = "sweep.columns"
-    lo, hi = column_range(samples, order, outputs, inputs)
+    lo, hi = column_range(samples, order, outputs, inputs, methods)
 
     def check(c: int, name: str) -> None:
         if not lo <= c <= hi:
-            raise ConfigError(name, c, column_rule(samples, c, order, outputs, inputs), source)
+            raise ConfigError(name, c, column_rule(samples, c, order, outputs, inputs, methods), source)
 
     if isinstance(raw, dict) and "fractions" in raw:
         _unknown(raw, ("fractions",), field + ".", source)
@@ -329,7 +330,7 @@ def _columns(raw: Any, samples: int, order: int, outputs: int, inputs: int,
             if not lo <= c <= hi:
                 raise ConfigError(f"{field}.fractions[{i}]", f, f"gives c = round({f:g} x "
                                   f"{samples}) = {c}, which "
-                                  + column_rule(samples, c, order, outputs, inputs), source)
+                                  + column_rule(samples, c, order, outputs, inputs, methods), source)
             cols.append(c)
         if len(set(cols)) < len(cols):
             raise ConfigError(field + ".fractions", list(fractions), f"give the column counts "
@@ -473,11 +474,12 @@ def _estimate(doc: dict, signal: SignalModel, source: str | None) -> Estimate:
                     tuple(m for m in resolved if not m.builtin))
 
 
-def _sweep(doc: dict, signal: SignalModel, order: int, source: str | None) -> Sweep:
+def _sweep(doc: dict, signal: SignalModel, estimate: Estimate, source: str | None) -> Sweep:
     sw = _table(doc, "sweep", source)
     _unknown(sw, ("columns", "snr_db", "realisations", "seed", "axes"), "sweep.", source)
     columns, fractions = _columns(_required(sw, "columns", "sweep.", source), signal.samples,
-                                  order, signal.outputs, signal.inputs, source)
+                                  estimate.order, signal.outputs, signal.inputs,
+                                  estimate.methods, source)
     snr = _snr(_required(sw, "snr_db", "sweep.", source), source)
     reals = _int(_required(sw, "realisations", "sweep.", source), "sweep.realisations", source, 1)
     seed = _int(_required(sw, "seed", "sweep.", source), "sweep.seed", source, 0)
@@ -601,7 +603,7 @@ def _parse_plain(doc: dict, source: str | None) -> Config:
     name = _name(doc, source)
     signal = _signal(doc, source)
     estimate = _estimate(doc, signal, source)
-    sweep = _sweep(doc, signal, estimate.order, source)
+    sweep = _sweep(doc, signal, estimate, source)
     run = _run(doc, source)
     noise = _noise(doc, source)
     _check_size(signal, sweep, estimate, run, source)

@@ -7,7 +7,6 @@ that knows where they are, so ``reproduce``, ``suite`` and ``perf`` work from an
 
 from __future__ import annotations
 
-import importlib.resources
 from pathlib import Path
 
 from .errors import UserError
@@ -15,15 +14,12 @@ from .errors import UserError
 
 def config_dir() -> Path:
     """The directory of the shipped configs."""
-    try:
-        found = importlib.resources.files("bench.configs")
-        if isinstance(found, Path) and (found / "fig1.toml").is_file():
-            return found
-    except ModuleNotFoundError:
-        pass
-    beside = Path(__file__).resolve().parents[1] / "configs"
-    if (beside / "fig1.toml").is_file():
-        return beside
+    # An installed package has them at bench/configs/ (a namespace package, whose
+    # importlib.resources handle is not a plain Path); a checkout has them beside bench/.
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "configs", here.parent / "configs"):
+        if (candidate / "fig1.toml").is_file():
+            return candidate
     raise UserError("the shipped configs are missing from this installation of mstd-bench; "
                     "reinstall it")
 

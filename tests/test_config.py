@@ -175,3 +175,16 @@ def test_shape_is_unknown_for_siso():
     doc["signal"]["modes"][0]["shape"] = [1.0]
     with pytest.raises(ConfigError, match="unknown key"):
         parse_config(doc)
+
+
+def test_kungs_column_range_ends_one_column_earlier():
+    """Kung's shift equation on the r x n left subspace needs r - 1 >= n: c = N - n is valid
+    for the others and refused, naming Kung, once Kung is among the methods."""
+    doc = study_doc(columns=[196])
+    assert parse_config(doc).sweep.columns == (196,)
+    doc["estimate"]["methods"] = ["era", "kung"]
+    with pytest.raises(ConfigError) as info:
+        parse_config(doc)
+    msg = str(info.value)
+    assert "sweep.columns" in msg and "196" in msg and "kung needs one row more" in msg
+    assert "valid column counts are 4 .. 195" in msg

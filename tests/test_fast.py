@@ -12,6 +12,7 @@ import pytest
 from conftest import note_signal
 
 from bench.config import load_config
+from bench.kernels.hankel import column_range
 from bench.kernels import (
     ESTIMATORS,
     LOOP_ESTIMATORS,
@@ -32,6 +33,8 @@ from bench.kernels import (
     top_eigh,
 )
 from bench.kernels import fast as fast_mod
+from bench.kernels.subspace import eigvals_or_nan
+from bench.signals import Mode, SignalModel
 from bench.sweep import paired_modes
 
 FIG1_COLUMNS = list(range(60, 141, 2))
@@ -120,10 +123,10 @@ def _plain_on_h(y, columns, order):
     for k, row in enumerate(y):
         u, _, vt = np.linalg.svd(hankel(row, columns), full_matrices=True)
         v = vt[:n].T
-        out["mstd"][k] = np.linalg.eigvals(shift_matrix(v))
-        out["kung"][k] = np.linalg.eigvals(shift_matrix(u[:, :n]))
+        out["mstd"][k] = eigvals_or_nan(shift_matrix(v))
+        out["kung"][k] = eigvals_or_nan(shift_matrix(u[:, :n]))
         vv = np.linalg.svd(np.hstack([v[:-1], v[1:]]))[2].T
-        out["tls-esprit"][k] = np.linalg.eigvals(-vv[:n, n:] @ np.linalg.inv(vv[n:, n:]))
+        out["tls-esprit"][k] = eigvals_or_nan(-vv[:n, n:] @ np.linalg.inv(vv[n:, n:]))
     return out
 
 
@@ -331,6 +334,57 @@ def test_top_eigh_converges_on_a_numerically_rank_n_matrix(rng):
     # exactly rank-deficient (rank 3 < 4): nothing to filter, left to the fallback
     lam[3] = 0.0
     assert not top_eigh((q * lam) @ np.swapaxes(q, -1, -2), 4)[2].any()
+
+
+@pytest.mark.parametrize("gap, accepted", [(1e-3, True), (1e-6, False)])
+def test_top_eigh_small_gap_meets_the_rounding_level_or_falls_back(rng, gap, accepted):
+    """A gap theta_4 - theta_5 far below theta_1 (a heavily damped mode beside a light one)
+    puts tol * gap below the residual rounding allows: the iteration accepts rounding level
+    where that still bounds the angle by ANGLE (1e-3: 1.4e-11), and hands the matrix to the
+    fallback where it does not (1e-6: 1.4e-8), without spending MAX_STEPS on it."""
+    q, _ = np.linalg.qr(rng.standard_normal((8, 12, 12)))
+    lam = np.concatenate([[1.0, 0.9, 3 * gap, 2 * gap], np.linspace(gap, gap / 10, 8)])
+    g = (q * lam) @ np.swapaxes(q, -1, -2)
+    calls = []
+
+    def counted(*args, **kw):
+        calls.append(1)
+        return chebyshev(*args, **kw)
+
+    chebyshev = fast_mod._chebyshev
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(fast_mod, "_chebyshev", counted)
+        w, x, ok = top_eigh(g, 4)
+    assert ok.all() == accepted and ok.any() == accepted
+    assert len(calls) <= 12  # far below MAX_STEPS = 60 either way
+    if accepted:
+        proj = x[:, :, :4] @ np.swapaxes(x[:, :, :4], -1, -2)
+        exact = q[:, :, :4] @ np.swapaxes(q[:, :, :4], -1, -2)
+        np.testing.assert_allclose(proj, exact, atol=fast_mod.ANGLE)
+
+
+def test_fast_equals_plain_on_short_heavily_damped_records_over_every_column_count():
+    """N = 40 with a heavily damped second mode: small Grams whose gap is ~1e-3 of their
+    first eigenvalue, on both sides, at every valid column count of every estimator (Kung's
+    range ends one column earlier, TLS-ESPRIT's pair has a null space for c < 2n)."""
+    sig = SignalModel((Mode(1.0, 1.0, 0.02), Mode(2.0, 2.5, 0.9)), 0.3, 40)
+    e = np.random.default_rng([20261216, 1]).standard_normal((8, sig.samples))
+    lo, hi = column_range(sig.samples, 4)
+    for snr in (35.0, 5.0):
+        y = sig.clean() + sig.noise_sigma(snr) * e
+        for c in range(lo, hi + 1):
+            methods = SUBSPACE if c < hi else tuple(m for m in SUBSPACE if m != "kung")
+            fast = estimate_poles(y, c, 4, methods, "fast")
+            with np.errstate(divide="ignore", invalid="ignore"):  # Kung's, unused at c = hi
+                on_h = _plain_on_h(y, c, 4)
+            plain = {"era": era_loop(y, c, 4).poles, "ls": LOOP_ESTIMATORS["ls"](y, c, 4).poles,
+                     **on_h}
+            for m in methods:
+                _same_modes(fast[m].poles, plain[m], sig)
+    with pytest.raises(ValueError, match="kung needs one row more"):
+        estimate_poles(y, hi, 4, ("kung",), "fast")
+    with pytest.raises(ValueError, match="kung needs one row more"):
+        LOOP_ESTIMATORS["kung"](y, hi, 4)
 
 
 def test_top_eigh_prefiltered_warm_start_gives_the_same_subspace(rng):

@@ -22,7 +22,7 @@ from .mstd import mstd, shift_matrix
 
 #: Bumped whenever a kernel change can alter results (even in the last digit): stored work of
 #: another kernel version is never mixed into a run (it is part of the study hash).
-KERNEL_VERSION = 5
+KERNEL_VERSION = 6
 
 _WHERE = {
     "ESTIMATORS": "dispatch",

@@ -92,7 +92,7 @@ def kung(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     eigenvalues are the poles (computed with the same Sherman–Morrison form as MSTD).
     """
     y2, lead = _flat(y)
-    check_columns(y2.shape[-1], columns, order)
+    check_columns(y2.shape[-1], columns, order, methods=("kung",))
     u, _, _, s_all = leading_svd(hankel(y2, columns), order)
     poles = eigvals_or_nan(shift_matrix(u))
     return PoleEstimate(poles.reshape(*lead, order), s_all.reshape(*lead, s_all.shape[-1]))
@@ -109,7 +109,9 @@ def tls_esprit(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     check_columns(y2.shape[-1], columns, order)
     _, _, v, s_all = leading_svd(hankel(y2, columns), order)
     pair = np.concatenate([v[:, :-1, :], v[:, 1:, :]], axis=2)
-    vt = np.linalg.svd(pair, full_matrices=False)[2]
+    # all 2n right singular vectors: with c < 2n rows the pair has a null space, and the TLS
+    # solution lies in it
+    vt = np.linalg.svd(pair, full_matrices=True)[2]
     vv = np.swapaxes(vt, -1, -2)
     v12, v22 = vv[:, :order, order:], vv[:, order:, order:]
     psi = -v12 @ per_matrix_or_nan(np.linalg.inv, v22)

@@ -48,16 +48,22 @@ Signals go in blocks of ``BLOCK``, and the large arrays of a block are reused by
 What is guaranteed
 ------------------
 Each matrix iterates until the Ritz residuals of its ``order`` leading pairs satisfy
-``max_j ||G x_j - theta_j x_j|| <= tol * (theta_n - theta_{n+1})`` (``tol = 1e-13``), which bounds
-the sine of the angle to the exact subspace by about ``tol`` (Davis–Kahan, with the Ritz gap as the
-gap estimate). A matrix that has not met the test after ``max_steps`` filter steps, or whose n-th
-Ritz value is below ``RANK_TOL`` of the first (numerically rank-deficient data), is recomputed by
-the plain SVD: the whole estimate (ERA, MSTD, Kung, TLS-ESPRIT, MIMO), or that Cadzow iteration.
+``max_j ||G x_j - theta_j x_j|| <= max(tol * gap, ROUNDING * theta_1)`` with
+``gap = theta_n - theta_{n+1}``, ``tol = 1e-13`` and ``ROUNDING = 64 eps`` (the residual that
+rounding leaves a backward-stable dense eigensolver; measured 2 to 5 eps), which bounds the sine
+of the angle to the exact subspace by about ``max(tol, ROUNDING * theta_1 / gap)`` (Davis–Kahan,
+with the Ritz gap as the gap estimate). The second term matters only when the gap is below
+``ROUNDING / tol`` (1.4e-1) of ``theta_1``, as for a heavily damped mode beside a light one; a
+matrix whose bound would exceed ``ANGLE = 1e-10`` is not accepted. A matrix that has not met the
+test after ``max_steps`` filter steps, whose bound cannot meet ``ANGLE`` (after two steps, which
+may still widen its Ritz gap), or whose n-th Ritz value is below ``RANK_TOL`` of the first
+(numerically rank-deficient data) is recomputed by the plain SVD: the whole estimate (ERA, MSTD,
+Kung, TLS-ESPRIT, MIMO), or that Cadzow iteration.
 Every matrix is iterated on its own (its work never depends on the other matrices in the batch), so
 results do not depend on batch or chunk size, bit for bit. The test suite checks every estimate of
 every estimator against one plain ``numpy.linalg.svd`` per realisation to 1e-9 in frequency and
-damping, with identical failures, on the full Fig. 1 grid at 10, 5, 20 and 0 dB and on the MIMO
-grid.
+damping, with identical failures, on the full Fig. 1 grid at 10, 5, 20 and 0 dB, on the MIMO
+grid, and at every column count of a short record with a heavily damped mode.
 
 Notes
 -----
@@ -105,6 +111,9 @@ DEGREE = 4  # per filter step: keeps the filtered block well conditioned (spread
 EXTRA = 2
 FLOOR = 2.0**-20  # least filter bound relative to the n-th Ritz value (see filter_bound)
 RANK_TOL = 2.0**-40  # n-th over first Ritz value below which a Gram is taken as rank-deficient
+ROUNDING = 64 * np.finfo(float).eps  # Ritz residual, relative to the first Ritz value, that
+#            rounding allows a backward-stable dense eigensolver (measured: 2-5 eps)
+ANGLE = 1e-10  # least accuracy accepted (bound on the sine of the subspace angle)
 KRYLOV = 3  # Krylov vectors added to a warm start for the one-column-larger problem
 BLOCK = 32  # signals per block: numpy's per-call cost on small stacks against the cache; with
 #            the arrays reused across blocks, measured best of 8, 16, 24, 32, 48, 64, 128
@@ -291,11 +300,18 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
         np.subtract(gx, d, out=d)
         res = np.sqrt(np.einsum("bij,bij->bj", d, d)[:, :n].max(axis=1))  # largest Ritz residual
         gap = w[:, n - 1] - w[:, n] if p > n else w[:, n - 1]
-        converged = (gap > 0) & (res <= tol * gap)
+        # the residual cannot fall below rounding level, ROUNDING * w_1: where tol * gap is
+        # below it (a small gap beside a large first eigenvalue), that level is the test, and
+        # the subspace is accepted if it bounds the angle by ANGLE
+        floor = ROUNDING * w[:, 0]
+        converged = (gap > 0) & (res <= np.maximum(tol * gap, floor)) & (floor <= ANGLE * gap)
         upper = filter_bound(w, n)
         # a spectrum with no positive bound to filter below (numerically rank-deficient data),
-        # or a non-finite one, cannot be iterated: the caller's exact fallback takes it
-        done = converged | ~(np.isfinite(res) & (upper > 0))
+        # or a non-finite one, cannot be iterated, nor can one whose rounding level is above
+        # the accuracy accepted (after the first filter steps, which may still widen the gap):
+        # the caller's exact fallback takes them
+        hopeless = (floor > ANGLE * gap) & (step >= 2)
+        done = converged | hopeless | ~(np.isfinite(res) & (upper > 0))
         if step == max_steps:
             done[:] = True
         idx = active[done]
@@ -549,7 +565,7 @@ def era_mstd(y: np.ndarray, columns: int, order: int,
     if unknown:
         raise ValueError(f"methods={tuple(methods)!r}: each must be one of {', '.join(SHARED)}")
     y = np.asarray(y, dtype=float)
-    check_columns(y.shape[-1], columns, order)
+    check_columns(y.shape[-1], columns, order, methods=tuple(methods))
     return _by_blocks(y, columns, order, methods, _plain_siso(), 1)
 
 

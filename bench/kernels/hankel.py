@@ -19,10 +19,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+# Estimators whose shift equation needs more than H1's own rule: Kung's method solves
+# U[:-1] A = U[1:] on the r x n left subspace, which determines A only if r - 1 >= n.
+_FEWER_COLUMNS = {"kung": 1}
 
-def column_range(samples: int, order: int, outputs: int = 1, inputs: int = 1) -> tuple[int, int]:
+
+def column_range(samples: int, order: int, outputs: int = 1, inputs: int = 1,
+                 methods: tuple[str, ...] = ()) -> tuple[int, int]:
     """The column counts ``c`` (inclusive bounds) that leave ``H1`` at least ``order`` rows and
-    columns: ``(N - c) p >= order`` and ``c q >= order``, with at least one block row and column.
+    columns: ``(N - c) p >= order`` and ``c q >= order``, with at least one block row and column;
+    Kung's method (among ``methods``) needs one row more, ``N - c - 1 >= order``.
 
     Parameters
     ----------
@@ -32,6 +38,8 @@ def column_range(samples: int, order: int, outputs: int = 1, inputs: int = 1) ->
         Model order ``n`` (number of retained singular values).
     outputs, inputs : int
         Block size ``p x q`` of a MIMO record (1 x 1 for a single channel).
+    methods : tuple of str, optional
+        The estimators that will run on these column counts.
 
     Returns
     -------
@@ -40,23 +48,13 @@ def column_range(samples: int, order: int, outputs: int = 1, inputs: int = 1) ->
     """
     lo = max(1, -(-order // inputs))
     hi = samples - max(1, -(-order // outputs))
+    hi -= max((_FEWER_COLUMNS.get(m, 0) for m in methods), default=0)
     return lo, hi
 
 
-def column_rule(samples: int, columns: int, order: int, outputs: int = 1, inputs: int = 1) -> str:
-    """Why ``columns`` is not valid (see :func:`column_range`), as the end of a message."""
-    lo, hi = column_range(samples, order, outputs, inputs)
-    rows = samples - columns
-    shape = f"{rows * outputs} x {columns * inputs}"
-    block = f" ({outputs} outputs, {inputs} inputs)" if outputs * inputs > 1 else ""
-    valid = f"valid column counts are {lo} .. {hi}" if lo <= hi else "no column count is valid"
-    return (f"leaves H1 {shape} for samples={samples}{block}; both sides must be at least "
-            f"order={order}: {valid}")
-
-
 def check_columns(samples: int, columns: int, order: int, outputs: int = 1,
-                  inputs: int = 1) -> None:
-    """Raise ``ValueError`` unless ``columns`` leaves ``H1`` at least ``order`` rows and columns.
+                  inputs: int = 1, methods: tuple[str, ...] = ()) -> None:
+    """Raise ``ValueError`` unless ``columns`` is in :func:`column_range`.
 
     Parameters
     ----------
@@ -68,11 +66,27 @@ def check_columns(samples: int, columns: int, order: int, outputs: int = 1,
         Model order ``n`` (number of retained singular values).
     outputs, inputs : int
         Block size of a MIMO record.
+    methods : tuple of str, optional
+        The estimators that will run.
     """
-    lo, hi = column_range(samples, order, outputs, inputs)
+    lo, hi = column_range(samples, order, outputs, inputs, methods)
     if not lo <= columns <= hi:
         raise ValueError(f"columns={columns} " + column_rule(samples, columns, order, outputs,
-                                                             inputs))
+                                                             inputs, methods))
+
+
+def column_rule(samples: int, columns: int, order: int, outputs: int = 1, inputs: int = 1,
+                methods: tuple[str, ...] = ()) -> str:
+    """Why ``columns`` is not valid (see :func:`column_range`), as the end of a message."""
+    lo, hi = column_range(samples, order, outputs, inputs, methods)
+    rows = samples - columns
+    shape = f"{rows * outputs} x {columns * inputs}"
+    block = f" ({outputs} outputs, {inputs} inputs)" if outputs * inputs > 1 else ""
+    valid = f"valid column counts are {lo} .. {hi}" if lo <= hi else "no column count is valid"
+    extra = [m for m in methods if m in _FEWER_COLUMNS]
+    more = (f" ({', '.join(extra)} needs one row more: r - 1 >= order)" if extra else "")
+    return (f"leaves H1 {shape} for samples={samples}{block}; both sides must be at least "
+            f"order={order}{more}: {valid}")
 
 
 def hankel(y: np.ndarray, columns: int) -> np.ndarray:

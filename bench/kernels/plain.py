@@ -89,9 +89,9 @@ def _mstd_mimo_one(rec, columns, order):
     return eigvals_or_nan(block_shift_matrix(vt[:order].T, rec.shape[-1])), s
 
 
-def _siso(y, columns, order, one, svd_columns) -> PoleEstimate:
+def _siso(y, columns, order, one, svd_columns, methods=()) -> PoleEstimate:
     y = np.atleast_2d(np.asarray(y, dtype=float))
-    check_columns(y.shape[-1], columns, order)
+    check_columns(y.shape[-1], columns, order, methods=methods)
     return _per_row(y, columns, order, one, svd_columns)
 
 
@@ -124,7 +124,8 @@ def ls_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
 @scale_free()
 def kung_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """Kung's poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
-    return _siso(y, columns, order, _kung_one, min(y.shape[-1] - columns, columns + 1))
+    return _siso(y, columns, order, _kung_one, min(y.shape[-1] - columns, columns + 1),
+                 ("kung",))
 
 
 @scale_free()
