@@ -128,14 +128,20 @@ def leaderboard(runs: Mapping[str, Path], methods: list[Method],
 
 
 def heatmap(board: pd.DataFrame, title: str | None = None):
-    """RMS damping error over sqrt(CRB), averaged over modes: estimators by scenarios."""
+    """RMS damping error over sqrt(CRB), averaged over modes: estimators by scenarios.
+
+    A cell has no value where a mode failed in every realisation, and names the worst mode's
+    failure rate where any failed.
+    """
     from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
 
     ok = board[board.status == "ok"]
     scenarios = list(dict.fromkeys(board.scenario))
     methods = list(dict.fromkeys(board.method))
-    value = ok.groupby(["method", "scenario"]).rms_over_crb.mean()
+    # a mode that failed in every realisation has no RMS error: the cell then has no value
+    # (a mean over the other modes would pass for the whole scenario's)
+    value = ok.groupby(["method", "scenario"]).rms_over_crb.agg(lambda v: v.mean(skipna=False))
     grid = np.array([[value.get((m, s), np.nan) for s in scenarios] for m in methods])
     fig = Figure(figsize=(1.6 + 1.05 * len(scenarios), 1.4 + 0.45 * len(methods)),
                  layout="constrained")
@@ -153,15 +159,16 @@ def heatmap(board: pd.DataFrame, title: str | None = None):
             text = ("n/a" if len(sel) and (sel.status != "ok").all() else
                     "—" if not np.isfinite(v) else f"{v:.3g}")
             failed = sel.failure_rate.max() if len(sel) and sel.failure_rate.notna().any() else 0
-            if np.isfinite(v) and failed > 0:
-                text += f"\n{100 * failed:.0f}% fail"
+            if failed > 0:  # the worst mode's
+                pct = 100 * failed
+                text += f"\n{pct:.0f}% fail" if pct >= 1 else f"\n{pct:.1g}% fail"
             ax.text(j, i, text, ha="center", va="center", fontsize=7,
                     color="white" if np.isfinite(v) and norm(v) > 0.6 else "black")
     ax.set_xticks(range(len(scenarios)), scenarios, rotation=30, ha="right", fontsize=8)
     ax.set_yticks(range(len(methods)), methods, fontsize=8)
     fig.colorbar(image, ax=ax, label="RMS damping error / sqrt(CRB), mean over modes")
     ax.set_title(title or "RMS damping error over the Cramér–Rao bound (1 = efficient; "
-                 "grey: not applicable)", fontsize=9)
+                 "grey: not applicable; fail: the worst mode's failure rate)", fontsize=9)
     return fig
 
 

@@ -367,3 +367,16 @@ def test_the_worked_example_plugin_reproduces_mstd(tmp_path):
     mstd = summary[summary.method == "mstd"].reset_index(drop=True)
     pencil = summary[summary.method == "pencil"].reset_index(drop=True)
     np.testing.assert_allclose(pencil[NUMERIC], mstd[NUMERIC], rtol=1e-12, atol=1e-15)
+
+
+def test_the_heatmap_gives_no_value_to_a_cell_with_a_mode_that_always_failed():
+    """A mean over the surviving modes would pass for the scenario's: the cell shows no value
+    and the worst mode's failure rate; a cell whose modes all have values shows their mean."""
+    from bench.suite import heatmap
+
+    rows = [("s", "a", 1, 2.0, 0.0), ("s", "a", 2, 4.0, 0.25), ("t", "a", 1, 1.0, 0.002),
+            ("s", "b", 1, 3.0, 0.0), ("s", "b", 2, np.nan, 1.0)]
+    board = pd.DataFrame(rows, columns=["scenario", "method", "mode", "rms_over_crb",
+                                        "failure_rate"]).assign(status="ok")
+    texts = [t.get_text() for t in heatmap(board).axes[0].texts]
+    assert texts == ["3\n25% fail", "1\n0.2% fail", "—\n100% fail", "—"]
