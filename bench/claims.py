@@ -41,8 +41,9 @@ import numpy as np
 import pandas as pd
 from scipy.special import stdtrit
 
+from .stats import LEVEL
+
 HOLDS, FAILS, UNDECIDED, NOT_APPLICABLE = "holds", "fails", "undecided", "n/a"
-LEVEL = 0.95
 CLAIM_TEXT = {
     "C1": "ERA - MSTD mean damping is positive for every c and falls as c grows",
     "C2": "ERA - MSTD RMS damping error is positive for c below the centre and shrinks as c grows",

@@ -469,6 +469,7 @@ def verify(
     import math
 
     from .pipeline import verify as _verify
+    from .store import CLAIMS
 
     if not math.isfinite(ratio) or ratio <= 0:
         raise UserError(f"--ratio = {ratio!r}: must be a finite number > 0")
@@ -496,7 +497,7 @@ def verify(
         snr = "" if r.snr_db != r.snr_db else f"{r.snr_db:g}"
         typer.echo(f"{r.claim:5} {snr:>5} {r.mode:>4} {r.verdict:10} {r.estimate:11.3e} "
                    f"[{r.ci_low:11.3e}, {r.ci_high:11.3e}]  {r.part}; {r.statistic}")
-    typer.echo(f"\nwritten: {run_dir / 'claims.csv'}")
+    typer.echo(f"\nwritten: {run_dir / CLAIMS}")
 
 
 def _print_comparison(result) -> None:

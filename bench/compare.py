@@ -61,8 +61,9 @@ import pandas as pd
 from scipy import stats as _st
 
 from .errors import UserError
+from .store import GRID_KEY
 
-KEYS = ["snr_db", "columns", "method", "mode"]
+KEYS = list(GRID_KEY)
 CHECKED = {
     "mean_damping": "se_mean_damping",
     "rms_damping": "se_rms_damping",

@@ -29,7 +29,8 @@ from .store import (
     update_outputs,
     write_csv,
 )
-from .sweep import BackendError, DaskBackend, LocalBackend, UnitResult, assemble, check_memory, plan
+from .sweep import BackendError, DaskBackend, LocalBackend, assemble, check_memory, plan
+from .units import UnitResult
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -191,7 +191,7 @@ def plot_efficiency(summary: pd.DataFrame, title: str | None = None, x: str = "c
         A row per mode (and combination of the other keys), a column per SNR; the band is
         ``(rms +- t(0.975, n - 1) se_rms) / crb``.
     """
-    from scipy.special import stdtrit  # Student's t quantile
+    from .stats import t_critical
 
     others = _others(summary, x, keys)
     rows, note = _rows(summary, others)
@@ -207,8 +207,8 @@ def plot_efficiency(summary: pd.DataFrame, title: str | None = None, x: str = "c
                 sel = grp[(grp.snr_db == snr) & (grp.method == method)].sort_values(x)
                 n = (sel.realisations - sel.failures).to_numpy(float)
                 with np.errstate(invalid="ignore"):
-                    half = np.where(n >= 2, stdtrit(np.maximum(n - 1, 1), 0.975), np.nan) \
-                        * sel.se_rms_damping.to_numpy() / sel.crb_damping.to_numpy()
+                    half = t_critical(n) * sel.se_rms_damping.to_numpy() \
+                        / sel.crb_damping.to_numpy()
                 eff = sel.efficiency_damping.to_numpy()
                 _line(ax, sel[x].to_numpy(), eff, eff - half, eff + half,
                       (sel.failures > 0).to_numpy(), method, "-", few)

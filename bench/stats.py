@@ -47,21 +47,38 @@ misses them and then understates the standard error of an RMS; use more realisat
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pandas as pd
 from scipy.special import stdtrit
 
 from .config import Config
 from .crb import crb
-from .sweep import SweepResult
+from .store import DIFFERENCES_KEY
 
+if TYPE_CHECKING:  # the sweep (and its worker pool) is not needed to build tables
+    from .sweep import SweepResult
+
+#: Confidence level of every interval the tool reports (tables, claims, figures, leaderboard).
 LEVEL = 0.95
 QUANTITIES = ("damping", "frequency_hz")
 DIFF_STATS = tuple(f"diff_{s}_{q}" for q in QUANTITIES for s in ("mean", "rms"))
 
 
-def _t(n: np.ndarray) -> np.ndarray:
-    """Two-sided t critical value at LEVEL for ``n`` observations (NaN below 2)."""
+def t_critical(n: np.ndarray | float) -> np.ndarray:
+    """Two-sided Student's t critical value at :data:`LEVEL` for ``n`` observations.
+
+    Parameters
+    ----------
+    n : array_like
+        Observation counts; the degrees of freedom are ``n - 1``.
+
+    Returns
+    -------
+    ndarray
+        ``t(0.5 + LEVEL / 2, n - 1)``, NaN where ``n < 2``.
+    """
     n = np.asarray(n, dtype=float)
     with np.errstate(invalid="ignore"):
         # Student's t quantile (what scipy.stats.t.ppf computes, without importing scipy.stats)
@@ -193,10 +210,24 @@ def _pairs(config: Config, reference: str) -> list[tuple[int, int]]:
 def differences_table(
     config: Config, result: SweepResult, reference: str | None = None
 ) -> pd.DataFrame:
-    """Method minus ``reference`` (default: the config's) per (snr_db, columns, mode), with
-    paired 95 % intervals.
+    """Method minus ``reference`` (default: the config's) per (snr_db, columns, method, mode),
+    with paired 95 % intervals.
 
-    Columns: ``snr_db, columns, mode, method, reference, paired``, then for each of
+    Parameters
+    ----------
+    config : Config
+        A plain study (one scenario point).
+    result : SweepResult
+        Its per-realisation estimates.
+    reference : str, optional
+        The method subtracted; default ``config.estimate.reference``.
+
+    Returns
+    -------
+    DataFrame
+
+    Rows in config order of SNR and column count, then method and mode. Columns: ``snr_db,
+    columns, method, mode, reference, paired``, then for each of
     ``diff_mean_damping, diff_rms_damping, diff_mean_frequency_hz, diff_rms_frequency_hz``:
     the value, ``_se``, ``_ci_low`` and ``_ci_high``. With ERA and MSTD this is the Note's
     ERA - MSTD.
@@ -211,22 +242,22 @@ def differences_table(
         frame = {
             "snr_db": np.asarray(snrs)[idx[0]],
             "columns": np.asarray(cols)[idx[1]],
-            "mode": idx[2] + 1,
             "method": config.estimate.methods[m],
+            "mode": idx[2] + 1,
             "reference": reference,
             "paired": infl["diff_mean_damping"][2].ravel(),
         }
         for stat in DIFF_STATS:
             value, psi, n = infl[stat]
             se = _se(psi, n)
-            half = _t(n) * se
+            half = t_critical(n) * se
             frame[stat] = value.ravel()
             frame[stat + "_se"] = se.ravel()
             frame[stat + "_ci_low"] = (value - half).ravel()
             frame[stat + "_ci_high"] = (value + half).ravel()
         frames.append(pd.DataFrame(frame))
     if not frames:
-        return pd.DataFrame(columns=["snr_db", "columns", "mode", "method", "reference", "paired"])
+        return pd.DataFrame(columns=[*DIFFERENCES_KEY, "paired"])
     out = pd.concat(frames, ignore_index=True)
     # stable: within an (snr, columns) group rows stay in method order, then mode order
     rank = {s: i for i, s in enumerate(snrs)}
@@ -251,7 +282,8 @@ def trends_table(
 ) -> pd.DataFrame:
     """Linear combinations across column counts of each difference, with 95 % intervals.
 
-    One row per (snr_db, mode, method, quantity, statistic), where ``statistic`` is
+    One row per (snr_db, method, mode, quantity, statistic), in that order (SNR and method in
+    config order), where ``statistic`` is
     ``slope`` (least-squares slope of the difference against c, per column; with at least 2
     column counts), ``average`` (mean over the column counts) or ``average_minus_headline``
     (this SNR's average minus the headline SNR's, the first in the config; ``versus_snr_db``
@@ -285,16 +317,23 @@ def trends_table(
                                       min(n_min[si, mode], n_min[0, mode]), snrs[0]))
                     for name, est, g_k, n_k, versus in cands:
                         rows.append({
-                            "snr_db": snr, "mode": mode + 1,
-                            "method": config.estimate.methods[m], "reference": reference,
+                            "snr_db": snr, "method": config.estimate.methods[m],
+                            "mode": mode + 1, "reference": reference,
                             "quantity": stat, "statistic": name, "versus_snr_db": versus,
                             "estimate": float(est), "se": float(np.sqrt((g_k**2).sum())),
                         })
                         paired.append(n_k)
     out = pd.DataFrame(rows)
     if rows:
-        half = _t(np.array(paired)) * out["se"].to_numpy()
+        half = t_critical(np.array(paired)) * out["se"].to_numpy()
         out["ci_low"], out["ci_high"] = out["estimate"] - half, out["estimate"] + half
+        # the rows in the tables' key order: SNR and method in config order, mode, then the
+        # quantity and statistic in the order they are computed (lexsort is stable)
+        snr_rank = {s: i for i, s in enumerate(snrs)}
+        method_rank = {s: i for i, s in enumerate(config.estimate.methods)}
+        order = np.lexsort((out["mode"].to_numpy(), out["method"].map(method_rank).to_numpy(),
+                            out["snr_db"].map(snr_rank).to_numpy()))
+        out = out.iloc[order].reset_index(drop=True)
     return out
 
 

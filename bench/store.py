@@ -6,8 +6,9 @@ Layout of a run directory::
     manifest.json        resolved config, study hash, seed, versions, git commit, times, status,
                          and ``outputs``: every file the tool wrote here (with row counts)
     summary.csv          one row per (snr_db, columns, method, mode)
-    differences.csv      one row per (snr_db, columns, mode, method): method - reference, with CIs
-    trends.csv           slopes and averages of each difference across column counts, with CIs
+    differences.csv      one row per (snr_db, columns, method, mode): method - reference, with CIs
+    trends.csv           per (snr_db, method, mode): slopes and averages of each difference
+                         across column counts, with CIs
     claims.csv           the Note's claims judged on the tables (``mstd-bench verify``)
     *.png, *.pdf         figures rendered from the tables by :mod:`bench.plotting`
     chunks/*.npz         per-realisation estimates of each finished work unit (resume)
@@ -47,7 +48,7 @@ import numpy as np
 from .config import FORMAT_VERSION, Config
 from .errors import UserError
 from .files import ReadError, atomic_text, atomic_write, creatable, read_bounded
-from .sweep import UnitResult, WorkUnit
+from .units import UnitResult, WorkUnit
 
 if TYPE_CHECKING:  # pandas is imported where a table is read or written, not by every command
     import pandas as pd
@@ -70,12 +71,21 @@ _TABLE_LIMIT = 4 * 2**30
 #: Columns of the tables that hold text; every other column is numeric.
 TEXT_COLUMNS = frozenset({"method", "reference", "quantity", "statistic", "claim", "part",
                           "verdict", "rule", "reason", "text", "computation", "methods"})
+#: The key of a grid row, in the order of every table's key columns and rows (a swept study's
+#: key columns come first, besides these): SNR, column count, method, mode.
+GRID_KEY = ("snr_db", "columns", "method", "mode")
+#: The key of a ``differences.csv`` row (method minus ``reference``).
+DIFFERENCES_KEY = (*GRID_KEY, "reference")
+#: The key of a ``trends.csv`` row: a combination across column counts has no ``columns``.
+TRENDS_KEY = ("snr_db", "method", "mode", "reference", "quantity", "statistic")
+#: The key of each table's rows.
+KEY_COLUMNS = {SUMMARY: GRID_KEY, DIFFERENCES: DIFFERENCES_KEY, TRENDS: TRENDS_KEY,
+               TIMING: ("computation",)}
 #: Columns a table must have to be read (its key and what every reader uses).
 REQUIRED_COLUMNS = {
-    SUMMARY: ("snr_db", "columns", "method", "mode", "realisations", "failures"),
-    DIFFERENCES: ("snr_db", "columns", "mode", "method", "reference", "paired"),
-    TRENDS: ("snr_db", "mode", "method", "reference", "quantity", "statistic", "estimate", "se",
-             "ci_low", "ci_high"),
+    SUMMARY: (*GRID_KEY, "realisations", "failures"),
+    DIFFERENCES: (*DIFFERENCES_KEY, "paired"),
+    TRENDS: (*TRENDS_KEY, "estimate", "se", "ci_low", "ci_high"),
     CLAIMS: ("claim", "part", "verdict"),
     TIMING: ("computation", "records", "seconds"),
 }
@@ -292,13 +302,6 @@ def _unfinished(root: Path, manifest: dict[str, Any]) -> str:
     return f"{root}/{MANIFEST}: status = {status!r} is not one this tool writes"
 
 
-#: The key of each table's rows (a swept study's key columns come first, besides these).
-KEY_COLUMNS = {
-    SUMMARY: ("snr_db", "columns", "method", "mode"),
-    DIFFERENCES: ("snr_db", "columns", "mode", "method", "reference"),
-    TRENDS: ("snr_db", "mode", "method", "reference", "quantity", "statistic"),
-    TIMING: ("computation",),
-}
 #: Columns that hold counts: non-negative integers.
 _COUNT_COLUMNS = ("columns", "mode", "realisations", "failures", "paired", "records")
 

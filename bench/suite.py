@@ -19,17 +19,17 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy.special import stdtrit
 
 from .config import parse_config
 from .errors import UserError
 from .methods import BUILTIN, Method, catalogue
+from .stats import t_critical
 from .store import SUMMARY, TIMING, read_run
 
 #: The scenarios, in the leaderboard's order (files ``<name>.toml`` of the suite directory).
 SCENARIOS = ("note", "close-modes", "separated", "high-damping", "short-record", "ar1-noise",
              "low-snr", "three-modes", "mimo")
-COLUMNS = ["scenario", "method", "kind", "mode", "status", "realisations", "failure_rate",
+COLUMNS = ["scenario", "method", "mode", "kind", "status", "realisations", "failure_rate",
            "bias_over_crb", "rms_over_crb", "rms_over_crb_ci_low", "rms_over_crb_ci_high",
            "frequency_rms_over_crb", "estimates_per_second", "computed_with"]
 
@@ -95,9 +95,10 @@ def leaderboard(runs: Mapping[str, Path], methods: list[Method],
     """One row per (scenario, method, mode) from the scenarios' finished runs.
 
     ``rms_over_crb`` is the run's ``efficiency_damping`` with its 95 % interval
-    ``(rms +- t se_rms) / crb``; ``bias_over_crb = bias_damping / crb_damping``;
-    ``estimates_per_second`` is the records per second of the computation that produced the
-    method's estimates on one worker (``computed_with`` names the methods that shared it).
+    ``(rms +- t se_rms) / crb`` (:func:`bench.stats.t_critical`); ``bias_over_crb =
+    bias_damping / crb_damping``; ``estimates_per_second`` is the records per second of the
+    computation that produced the method's estimates on one worker (``computed_with`` names the
+    methods that shared it).
     """
     rows = []
     kinds = {m.name: m.kind for m in methods}
@@ -108,7 +109,7 @@ def leaderboard(runs: Mapping[str, Path], methods: list[Method],
             speed, shared = _speed(timing, method)
             for r in summary[summary.method == method].itertuples():
                 n = r.realisations - r.failures
-                t = stdtrit(n - 1, 0.975) if n >= 2 else np.nan
+                t = float(t_critical(n))
                 rows.append({
                     "scenario": scenario, "method": method,
                     "kind": kinds.get(method, "built-in" if method in BUILTIN else "external"),

@@ -18,7 +18,6 @@ import threading
 import time
 import warnings
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
 
 import numpy as np
 from joblib import Parallel, delayed, parallel_config
@@ -27,53 +26,10 @@ from threadpoolctl import threadpool_limits
 from . import signals
 from .config import Config, ConfigError
 from .errors import UserError
-from .kernels import assign_to_modes, continuous_poles, frequency_damping
 from .kernels.memory import human, records_bytes, working_bytes
 from .methods import PluginFailure, estimate_all
-
-
-@dataclass(frozen=True)
-class WorkUnit:
-    """Column count ``columns`` of scenario point ``point`` for realisations
-    ``start .. stop - 1``."""
-
-    columns: int
-    start: int
-    stop: int
-    point: int = 0
-
-    #: A regular expression every :attr:`key` matches.
-    KEY_PATTERN = r"p\d{4,}_c\d{5,}_k\d{8,}-\d{8,}"
-
-    @property
-    def key(self) -> str:
-        """A file-name-safe identifier."""
-        return f"p{self.point:04d}_c{self.columns:05d}_k{self.start:08d}-{self.stop:08d}"
-
-
-@dataclass(frozen=True)
-class UnitResult:
-    """Per-realisation estimates of one unit, paired with the true modes.
-
-    ``damping`` and ``frequency_hz`` have shape (methods, snr, stop - start, modes), in the
-    config's method and SNR order and mode order; NaN marks a mode not found (a failure).
-    ``seconds`` is the time each estimator's computation took (see
-    :func:`bench.methods.estimate_all`); it is a measurement, never part of a result.
-    """
-
-    unit: WorkUnit
-    damping: np.ndarray
-    frequency_hz: np.ndarray
-    seconds: dict[str, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class SweepResult:
-    """All per-realisation estimates of one scenario point: arrays of shape (methods, snr,
-    columns, realisations, modes)."""
-
-    damping: np.ndarray
-    frequency_hz: np.ndarray
+from .pairing import paired_modes
+from .units import SweepResult, UnitResult, WorkUnit
 
 
 def plan(config: Config) -> list[WorkUnit]:
@@ -95,11 +51,6 @@ def plan(config: Config) -> list[WorkUnit]:
                 units.append(u)
                 cost[u] = min(n - c, c + 1) ** 2 * (u.stop - u.start) * n
     return sorted(units, key=lambda u: -cost[u])
-
-
-def paired_modes(poles: np.ndarray, dt: float, s_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Frequency (Hz) and damping of each true mode's paired pole, shape (R, modes) each."""
-    return frequency_damping(assign_to_modes(continuous_poles(poles, dt), s_true))
 
 
 def records(config: Config, start: int, stop: int) -> np.ndarray:

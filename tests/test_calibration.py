@@ -37,7 +37,8 @@ from conftest import study_doc
 
 from bench.config import parse_config
 from bench.stats import DIFF_STATS, differences_table, trends_table
-from bench.sweep import SweepResult, run_sweep
+from bench.sweep import run_sweep
+from bench.units import SweepResult
 
 BLOCKS, PER = 800, 40
 

@@ -50,7 +50,7 @@ def tables(mean_diff, rms_diff, se=1e-5, snrs=(10.0, 5.0), slope_scale=None, rms
                 trends.append({"snr_db": snr, "mode": 1, "method": "era", "reference": "mstd",
                                "quantity": q, "statistic": "average_minus_headline",
                                "estimate": ex, "ci_low": ex - 2 * se, "ci_high": ex + 2 * se})
-    trends = pd.DataFrame(trends, columns=["snr_db", "mode", "method", "reference", "quantity",
+    trends = pd.DataFrame(trends, columns=["snr_db", "method", "mode", "reference", "quantity",
                                            "statistic", "estimate", "ci_low", "ci_high"])
     return pd.concat(summ), pd.concat(diffs), trends
 

@@ -13,8 +13,8 @@ from bench.kernels import (
     MIMO_LOOP_ESTIMATORS,
     estimate_poles,
 )
+from bench.pairing import paired_modes
 from bench.signals import Mode, SignalModel
-from bench.sweep import paired_modes
 
 
 def _fast(method):

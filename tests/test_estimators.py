@@ -6,7 +6,7 @@ from conftest import note_signal
 from plain_reference import POLES, estimate_one
 
 from bench.kernels import ESTIMATORS, era, estimate_poles, mstd, shift_matrix
-from bench.sweep import paired_modes
+from bench.pairing import paired_modes
 
 
 def estimate_modes(y, columns, order, method, dt, s_true):

@@ -7,7 +7,7 @@ from plain_reference import POLES, estimate_one
 
 from bench.kernels import ESTIMATORS, LOOP_ESTIMATORS, cadzow
 from bench.kernels.family import antidiagonal_mean, companion
-from bench.sweep import paired_modes
+from bench.pairing import paired_modes
 
 FAMILY = ["ls", "kung", "tls-esprit", "mstd-iter"]
 

@@ -15,7 +15,8 @@ from bench.kernels import (
     mstd,
     mstd_mimo,
 )
-from bench.sweep import paired_modes, run_sweep
+from bench.pairing import paired_modes
+from bench.sweep import run_sweep
 
 
 def mimo_signal():

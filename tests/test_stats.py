@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from bench.stats import differences_table, summary_table
-from bench.sweep import SweepResult
+from bench.units import SweepResult
 
 
 def test_summary_against_hand_computation(small_config):
@@ -55,3 +55,31 @@ def test_differences_are_method_minus_reference(small_config):
     for q in ("mean_damping", "rms_damping", "mean_frequency_hz", "rms_frequency_hz"):
         np.testing.assert_allclose(d["diff_" + q], era[q] - mstd[q], rtol=1e-12, atol=0)
     np.testing.assert_array_equal(d[["snr_db", "columns", "mode"]], era[["snr_db", "columns", "mode"]])
+
+
+def test_tables_share_one_key_order(small_config):
+    """summary, differences and trends: key columns and rows in the order snr_db, (columns,)
+    method, mode, SNR and method in config order."""
+    from dataclasses import replace
+
+    from bench.stats import trends_table
+    from bench.store import DIFFERENCES_KEY, GRID_KEY, TRENDS_KEY
+
+    cfg = small_config
+    cfg = replace(cfg, estimate=replace(cfg.estimate, methods=("mstd", "era", "kung"),
+                                        reference="mstd"))
+    shape = (3, 2, 3, 6, 2)  # methods, snr, columns, realisations, modes
+    rng = np.random.default_rng(3)
+    result = SweepResult(0.02 + 0.001 * rng.standard_normal(shape),
+                         cfg.signal.frequency_hz + 0.01 * rng.standard_normal(shape))
+    snr_rank = {s: i for i, s in enumerate(cfg.sweep.snr_db)}
+    method_rank = {m: i for i, m in enumerate(cfg.estimate.methods)}
+    for table, key in ((summary_table(cfg, result), GRID_KEY),
+                       (differences_table(cfg, result), DIFFERENCES_KEY),
+                       (trends_table(cfg, result), TRENDS_KEY)):
+        assert tuple(table.columns[:len(key)]) == key
+        grid = [k for k in GRID_KEY if k in table]
+        ranks = [tuple(snr_rank[v] if k == "snr_db" else method_rank[v] if k == "method" else v
+                       for k, v in zip(grid, row, strict=True))
+                 for row in table[grid].itertuples(index=False)]
+        assert ranks == sorted(ranks)

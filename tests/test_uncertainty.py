@@ -19,7 +19,8 @@ from scipy import stats
 
 from bench.config import parse_config
 from bench.stats import differences_table, summary_table, trends_table
-from bench.sweep import SweepResult, run_sweep
+from bench.sweep import run_sweep
+from bench.units import SweepResult
 
 BLOCKS, PER = 60, 50
 

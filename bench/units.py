@@ -1,0 +1,55 @@
+"""Work units and their results: the plain data the sweep, the run directory and the tables share.
+
+Kept apart from :mod:`bench.sweep` (the workers and backends) so that reading or writing a run,
+and building its tables, never imports the parallel layer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class WorkUnit:
+    """Column count ``columns`` of scenario point ``point`` for realisations
+    ``start .. stop - 1``."""
+
+    columns: int
+    start: int
+    stop: int
+    point: int = 0
+
+    #: A regular expression every :attr:`key` matches.
+    KEY_PATTERN = r"p\d{4,}_c\d{5,}_k\d{8,}-\d{8,}"
+
+    @property
+    def key(self) -> str:
+        """A file-name-safe identifier."""
+        return f"p{self.point:04d}_c{self.columns:05d}_k{self.start:08d}-{self.stop:08d}"
+
+
+@dataclass(frozen=True)
+class UnitResult:
+    """Per-realisation estimates of one unit, paired with the true modes.
+
+    ``damping`` and ``frequency_hz`` have shape (methods, snr, stop - start, modes), in the
+    config's method and SNR order and mode order; NaN marks a mode not found (a failure).
+    ``seconds`` is the time each estimator's computation took (see
+    :func:`bench.methods.estimate_all`); it is a measurement, never part of a result.
+    """
+
+    unit: WorkUnit
+    damping: np.ndarray
+    frequency_hz: np.ndarray
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """All per-realisation estimates of one scenario point: arrays of shape (methods, snr,
+    columns, realisations, modes)."""
+
+    damping: np.ndarray
+    frequency_hz: np.ndarray
