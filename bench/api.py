@@ -349,11 +349,11 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
     >>> bool(r.uncertainty["damping_ci_low"][0] < 0.02 < r.uncertainty["damping_ci_high"][0])
     True
     """
-    from .kernels import ESTIMATORS
     from .kernels.hankel import check_columns
+    from .methods import BUILTIN
 
-    if not isinstance(method, str) or method not in ESTIMATORS:
-        raise ValueError(f"method={method!r}: must be one of {', '.join(ESTIMATORS)}")
+    if not isinstance(method, str) or method not in BUILTIN:
+        raise ValueError(f"method={method!r}: must be one of {', '.join(BUILTIN)}")
     dt = _real("dt", dt, *DT_RANGE, open_low=False)
     if orders is not None:
         orders = check_orders(orders)
@@ -401,7 +401,7 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
         if columns > _engine.MAX_COLUMNS:
             raise ValueError(f"columns={columns}: at most {_engine.MAX_COLUMNS} (the Gram "
                              "matrix is (c + 1) x (c + 1)); decimate an oversampled record")
-    check_columns(n_samp, columns, top, p, 1)
+    check_columns(n_samp, columns, top, p, 1, methods=(method,))
     if method not in _engine.JOINT_METHODS and (n_samp - columns) * (columns + 1) > 2**25:
         raise ValueError(f"method={method!r} takes a full SVD of the {n_samp - columns} x "
                          f"{columns + 1} Hankel matrix, more than 2^25 entries: use 'era' or "

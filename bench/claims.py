@@ -274,3 +274,33 @@ def verdicts(claims: pd.DataFrame, headline: float | None) -> pd.DataFrame:
         out.append({"claim": claim, "verdict": verdict, "text": CLAIM_TEXT[claim],
                     "reason": _reason(sel, verdict)})
     return pd.DataFrame(out)
+
+
+def report(verdicts: pd.DataFrame, parts: pd.DataFrame) -> list[str]:
+    """The text ``mstd-bench verify`` prints: one line per claim, then one per part.
+
+    Parameters
+    ----------
+    verdicts : DataFrame
+        :func:`verdicts` of the claims.
+    parts : DataFrame
+        The judged parts (``claims.csv``).
+
+    Returns
+    -------
+    list of str
+        The lines, without line ends.
+    """
+    lines = [f"{'claim':6} {'verdict':10} statement"]
+    for r in verdicts.itertuples():
+        lines.append(f"{r.claim:6} {r.verdict:10} {r.text}")
+        if isinstance(r.reason, str) and r.reason:
+            lines.append(f"{'':17} why: {r.reason}")
+    lines.append("")
+    lines.append(f"{'claim':5} {'SNR':>5} {'mode':>4} {'verdict':10} {'estimate':>11} "
+                 f"{f'{100 * LEVEL:g}% interval':>25}  part / statistic")
+    for r in parts.itertuples():
+        snr = "" if r.snr_db != r.snr_db else f"{r.snr_db:g}"
+        lines.append(f"{r.claim:5} {snr:>5} {r.mode:>4} {r.verdict:10} {r.estimate:11.3e} "
+                     f"[{r.ci_low:11.3e}, {r.ci_high:11.3e}]  {r.part}; {r.statistic}")
+    return lines

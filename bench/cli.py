@@ -20,6 +20,7 @@ from typing import Annotated
 import typer
 
 from .errors import Stop, UserError
+from .methods import BUILTIN, BUILTIN_MIMO
 
 app = typer.Typer(
     no_args_is_help=True,
@@ -57,6 +58,11 @@ def _config_path(config: Path) -> Path:
     if name in names():
         return shipped(name)
     return config
+
+
+def _choices(name: str, values) -> type[StrEnum]:
+    """A typer choice type of ``values`` (each member's name and value the same)."""
+    return StrEnum(name, [(v, v) for v in values])
 
 
 def _fail(message: str, code: int = 2, prefix: str = "error: ") -> typer.Exit:
@@ -147,10 +153,36 @@ class _Progress:
             self.bar = None
 
 
+@contextlib.contextmanager
+def _working(name: str, quiet: bool, out_dir: Path, kept: str = "work is"):
+    """A run's progress, with SIGTERM and SIGHUP as interrupts, while it writes ``out_dir``.
+
+    An interrupt becomes one line saying what is kept (``kept``) and exit 128 + the signal; an
+    error writing the directory becomes one message and exit 2.
+    """
+    progress = _Progress(name, quiet)
+    try:
+        with _signals_interrupt():
+            yield progress
+    except OSError as exc:
+        raise _fail(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
+    except KeyboardInterrupt as exc:
+        raise Stop(128 + getattr(exc, "signum", signal.SIGINT),
+                   f"interrupted; finished {kept} kept in {out_dir}: re-run the same command "
+                   "to resume") from None
+    finally:
+        progress.close()
+
+
 def _stderr_console():
     from rich.console import Console
 
     return Console(stderr=True)
+
+
+def _command_line() -> str:
+    """The command as typed, for the manifest and the lock."""
+    return shlex.join(["mstd-bench", *sys.argv[1:]])
 
 
 def _out_path(out: str | None, default: Path) -> Path:
@@ -171,21 +203,10 @@ def _run(config_path: Path, out: str | None, *, jobs: int | None = None,
     config = load_config(_config_path(config_path), {"sweep.realisations": realisations,
                                                      "sweep.seed": seed, "run.jobs": jobs})
     out_dir = _out_path(out, default_out or Path("results") / config.name)
-    progress = _Progress(config.name, quiet)
-    try:
-        with _signals_interrupt():
-            outcome = run_study(
-                config, out_dir, force=force, command=shlex.join(["mstd-bench", *sys.argv[1:]]),
-                reporter=progress, backend=backend, scheduler=scheduler,
-                replace_finished=replace_finished)
-    except OSError as exc:
-        raise _fail(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
-    except KeyboardInterrupt as exc:
-        raise Stop(128 + getattr(exc, "signum", signal.SIGINT),
-                   f"interrupted; finished work is kept in {out_dir}: re-run the same command "
-                   "to resume") from None
-    finally:
-        progress.close()
+    with _working(config.name, quiet, out_dir) as progress:
+        outcome = run_study(
+            config, out_dir, force=force, command=_command_line(), reporter=progress,
+            backend=backend, scheduler=scheduler, replace_finished=replace_finished)
     if not quiet:
         resumed = f", {outcome.resumed} resumed" if outcome.resumed else ""
         typer.echo(f"{config.name}: {outcome.units} work units{resumed} -> {out_dir}")
@@ -198,14 +219,8 @@ def _run(config_path: Path, out: str | None, *, jobs: int | None = None,
                       "successful realisation: their statistics are NaN")
 
 
-class Backend(StrEnum):
-    loky = "loky"
-    dask = "dask"
-
-
-class TextOrJson(StrEnum):
-    text = "text"
-    json = "json"
+Backend = _choices("Backend", ("loky", "dask"))  # bench.sweep.BACKENDS (not imported here)
+TextOrJson = _choices("TextOrJson", ("text", "json"))
 
 
 @_command
@@ -391,20 +406,12 @@ def suite(
             doc = {**doc, "run": {**doc.get("run", {}), "jobs": jobs}}
         studies[name] = _suite.study(doc, contenders, plugins, str(scenarios / f"{name}.toml"))
     runs, skipped = {}, {}
-    command = shlex.join(["mstd-bench", *sys.argv[1:]])
+    command = _command_line()
     for name, (config, left_out) in studies.items():
-        progress = _Progress(f"suite {name}", quiet)
-        try:
-            with _signals_interrupt():
-                # the leaderboard is the suite's figure: `mstd-bench plot` draws a scenario's
-                run_study(config, root / name, force=force, command=command, reporter=progress,
-                          replace_finished=True, figures=False)
-        except KeyboardInterrupt as exc:
-            raise Stop(128 + getattr(exc, "signum", signal.SIGINT),
-                       f"interrupted; finished scenarios and work are kept in {root}: re-run "
-                       "the same command to resume") from None
-        finally:
-            progress.close()
+        with _working(f"suite {name}", quiet, root, "scenarios and work are") as progress:
+            # the leaderboard is the suite's figure: `mstd-bench plot` draws a scenario's
+            run_study(config, root / name, force=force, command=command, reporter=progress,
+                      replace_finished=True, figures=False)
         runs[name], skipped[name] = root / name, left_out
     board = _suite.leaderboard(runs, contenders, skipped)
     write_csv(root / "leaderboard.csv", board)
@@ -451,7 +458,7 @@ def plot(
     """Re-render a run's figures from its tables (against any of its keys with --x)."""
     from .pipeline import render
 
-    for p in render(run_dir, command=shlex.join(["mstd-bench", *sys.argv[1:]]), x=x):
+    for p in render(run_dir, command=_command_line(), x=x):
         typer.echo(str(p))
 
 
@@ -473,8 +480,7 @@ def verify(
 
     if not math.isfinite(ratio) or ratio <= 0:
         raise UserError(f"--ratio = {ratio!r}: must be a finite number > 0")
-    judged, summary = _verify(run_dir, ratio=ratio,
-                              command=shlex.join(["mstd-bench", *sys.argv[1:]]))
+    judged, summary = _verify(run_dir, ratio=ratio, command=_command_line())
     if fmt == "json":
         import json
 
@@ -485,44 +491,10 @@ def verify(
         typer.echo(json.dumps({"run": str(run_dir), "verdicts": clean(summary),
                                "parts": clean(judged)}, indent=1))
         return
-    typer.echo(f"{'claim':6} {'verdict':10} statement")
-    for r in summary.itertuples():
-        typer.echo(f"{r.claim:6} {r.verdict:10} {r.text}")
-        if isinstance(r.reason, str) and r.reason:
-            typer.echo(f"{'':17} why: {r.reason}")
-    typer.echo("")
-    typer.echo(f"{'claim':5} {'SNR':>5} {'mode':>4} {'verdict':10} {'estimate':>11} "
-               f"{'95% interval':>25}  part / statistic")
-    for r in judged.itertuples():
-        snr = "" if r.snr_db != r.snr_db else f"{r.snr_db:g}"
-        typer.echo(f"{r.claim:5} {snr:>5} {r.mode:>4} {r.verdict:10} {r.estimate:11.3e} "
-                   f"[{r.ci_low:11.3e}, {r.ci_high:11.3e}]  {r.part}; {r.statistic}")
+    from .claims import report
+
+    typer.echo("\n".join(report(summary, judged)))
     typer.echo(f"\nwritten: {run_dir / CLAIMS}")
-
-
-def _print_comparison(result) -> None:
-    """The gate's summary line, then every test outside the limit."""
-    zt, ft = result.z_table, result.failure_table
-    if result.alpha is not None:
-        rule = (f"family-wise alpha {result.alpha:g}, Bonferroni: |z| limit "
-                f"{result.z_limit:.3g} (Student t where realisations are few, up to "
-                f"{result.largest_limit:.3g}), failure p limit {result.p_limit:.3g}")
-    else:
-        rule = (f"no multiplicity control: |z| limit {result.z_limit:g} per statistic, failure "
-                f"p limit {result.p_limit:.3g} per row")
-    typer.echo(f"compared {result.rows} rows: {result.tests} tests ({len(zt)} z-scores, "
-               f"{len(ft)} failure counts); {rule}; largest |z| = {result.largest_abs_z:.2f}, "
-               f"smallest failure p = {result.smallest_p:.3g}")
-    bad_z, bad_f = zt[~zt.ok], ft[~ft.ok]
-    if len(bad_z) + len(bad_f):
-        typer.echo(f"{len(bad_z) + len(bad_f)} outside the limit:")
-
-    for _, r in bad_z.iterrows():
-        typer.echo(f"  {result.row_name(r)} {r.statistic}: run {r.run:.6g}, baseline "
-                   f"{r.baseline:.6g}, z = {r.z:.2f} (limit {r.limit:.3g})")
-    for _, r in bad_f.iterrows():
-        typer.echo(f"  {result.row_name(r)} failures: run {r.run_failures}/{r.run_realisations}, "
-                   f"baseline {r.baseline_failures}/{r.baseline_realisations}, p = {r.p:.3g}")
 
 
 @_command
@@ -560,7 +532,7 @@ def compare(
 
         typer.echo(json.dumps(result.verdict(), indent=1))
     else:
-        _print_comparison(result)
+        typer.echo("\n".join(result.report()))
     if not result.passed:
         raise typer.Exit(1)
 
@@ -845,16 +817,10 @@ def _identify_figure(result, names, per_channel):
     return plot_stabilisation([(t, r) for t, r in zip(titles, recs, strict=True)])
 
 
-class _TimeUnit(StrEnum):
-    s = "s"
-    ms = "ms"
-    us = "us"
-
-
-class _Detrend(StrEnum):
-    none = "none"
-    mean = "mean"
-    linear = "linear"
+_TimeUnit = _choices("TimeUnit", ("s", "ms", "us"))
+_Detrend = _choices("Detrend", ("none", "mean", "linear"))
+_IdentifyFormat = _choices("IdentifyFormat", ("table", "csv", "json"))
+_IdentifyMethod = _choices("IdentifyMethod", BUILTIN)
 
 
 @_command
@@ -896,8 +862,9 @@ def identify(
         help="Column count c of H1 (default: min(N // 2, max(800, 20 x the largest order), "
         "4000): half the record up to 1,600 samples, bounded beyond; at most 4000).",
         show_default=False)] = None,
-    method: Annotated[str, typer.Option(help="mstd, era (joint over channels), or for one "
-                                        "channel ls, kung, tls-esprit, mstd-iter.")] = "mstd",
+    method: Annotated[_IdentifyMethod, typer.Option(
+        help=f"{' or '.join(BUILTIN_MIMO)} (joint over channels), or for one channel any other "
+        "built-in estimator.")] = "mstd",
     per_channel: Annotated[bool, typer.Option(
         "--per-channel", help="Identify each channel on its own instead of jointly.")] = False,
     tol_frequency: Annotated[float, typer.Option(
@@ -915,7 +882,7 @@ def identify(
         "each mode, beside the Cramér-Rao bound.")] = 0,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the bootstrap noise.")] = 0,
     confidence: Annotated[float, typer.Option(help="Level of the bootstrap interval.")] = 0.95,
-    fmt: Annotated[str, typer.Option("--format", help="table, csv or json.")] = "table",
+    fmt: Annotated[_IdentifyFormat, typer.Option("--format", help="table, csv or json.")] = "table",
     plot: Annotated[str | None, typer.Option(
         help="Write a figure (.png, .pdf or .svg): the stabilisation diagram with the leading "
         "singular values (with --orders), else the singular values.", show_default=False)
@@ -938,12 +905,8 @@ def identify(
     from .api import IdentifyWarning
     from .api import identify as _identify
     from .datafile import read_record
-    from .kernels import ESTIMATORS
 
-    if fmt not in ("table", "csv", "json"):
-        raise UserError(f"--format {fmt!r}: must be table, csv or json")
-    if method not in ESTIMATORS:
-        raise UserError(f"--method {method!r}: must be one of {', '.join(ESTIMATORS)}")
+    method = _IdentifyMethod(method).value
     if order is not None and (order < 2 or order % 2):
         raise UserError(f"--order {order}: must be an even integer >= 2")
     diagram = _identify_orders(orders)
@@ -957,10 +920,10 @@ def identify(
     finally:
         progress.close()
     names = rec.channels
-    joint_ok = method in ("era", "mstd")
-    if len(names) > 1 and not per_channel and not joint_ok:
+    if len(names) > 1 and not per_channel and method not in BUILTIN_MIMO:
         raise UserError(f"--method {method}: takes one channel; the {len(names)} channels are "
-                        "identified jointly by mstd or era, or pass --per-channel")
+                        f"identified jointly by {' or '.join(BUILTIN_MIMO)}, or pass "
+                        "--per-channel")
     options = {"order": order, "orders": diagram, "columns": columns, "method": method,
                "tol_frequency": tol_frequency, "tol_damping": tol_damping, "min_mac": min_mac,
                "min_stable": min_stable, "uncertainty": uncertainty, "seed": seed,

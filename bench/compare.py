@@ -293,6 +293,38 @@ class Comparison:
     def smallest_p(self) -> float:
         return float(self.failure_table.p.min()) if len(self.failure_table) else math.nan
 
+    def report(self) -> list[str]:
+        """The gate's text report: the summary line, then every test outside its limit.
+
+        Returns
+        -------
+        list of str
+            The lines, without line ends.
+        """
+        lines: list[str] = []
+        zt, ft = self.z_table, self.failure_table
+        if self.alpha is not None:
+            rule = (f"family-wise alpha {self.alpha:g}, Bonferroni: |z| limit "
+                    f"{self.z_limit:.3g} (Student t where realisations are few, up to "
+                    f"{self.largest_limit:.3g}), failure p limit {self.p_limit:.3g}")
+        else:
+            rule = (f"no multiplicity control: |z| limit {self.z_limit:g} per statistic, failure "
+                    f"p limit {self.p_limit:.3g} per row")
+        lines.append(f"compared {self.rows} rows: {self.tests} tests ({len(zt)} z-scores, "
+                     f"{len(ft)} failure counts); {rule}; largest |z| = {self.largest_abs_z:.2f}, "
+                     f"smallest failure p = {self.smallest_p:.3g}")
+        bad_z, bad_f = zt[~zt.ok], ft[~ft.ok]
+        if len(bad_z) + len(bad_f):
+            lines.append(f"{len(bad_z) + len(bad_f)} outside the limit:")
+        for _, r in bad_z.iterrows():
+            lines.append(f"  {self.row_name(r)} {r.statistic}: run {r.run:.6g}, baseline "
+                         f"{r.baseline:.6g}, z = {r.z:.2f} (limit {r.limit:.3g})")
+        for _, r in bad_f.iterrows():
+            lines.append(f"  {self.row_name(r)} failures: run {r.run_failures}/"
+                         f"{r.run_realisations}, baseline {r.baseline_failures}/"
+                         f"{r.baseline_realisations}, p = {r.p:.3g}")
+        return lines
+
     def verdict(self) -> dict:
         """The result as a JSON-ready dict: counts, limits, extremes and the tests that failed.
 

@@ -60,6 +60,7 @@ import numpy as np
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
 
 from .kernels.mstd import shift_matrix
+from .methods import BUILTIN_MIMO
 
 #: Samples per block of the least-squares fits and of the Fisher matrix (bounded memory, and a
 #: Ctrl-C is seen between blocks).
@@ -423,7 +424,7 @@ def _batch_poles(y: np.ndarray, columns: int, order: int, method: str,
     from .kernels.subspace import eigvals_or_nan
 
     b, n_samp, p = y.shape
-    if method not in ("era", "mstd"):  # a full SVD per record: in the helper thread
+    if method not in JOINT_METHODS:  # a full SVD per record: in the helper thread
         return _in_thread(lambda: estimate_poles(y[..., 0], columns, order, (method,))[method]
                           .poles)
     m = columns + 1
@@ -637,7 +638,7 @@ def bootstrap(fitted: np.ndarray, noise_sigma: np.ndarray, modes: np.ndarray, *,
 
     n_samp, p = fitted.shape
     out = np.empty((replicates, len(modes)), complex)
-    block = _gram_block(columns + 1) if method in ("era", "mstd") else 1
+    block = _gram_block(columns + 1) if method in JOINT_METHODS else 1
     for start in range(0, replicates, block):
         ks = np.arange(start, min(start + block, replicates))
         y = fitted[None] + standard_noise(seed, ks, n_samp, (p,)) * noise_sigma
@@ -710,7 +711,7 @@ MIN_ENERGY = 50.0
 #: free decay's own mean is a few per cent of it).
 OFFSET_RATIO = 0.25
 #: Estimators with the joint multi-channel (block-Hankel) form.
-JOINT_METHODS = ("era", "mstd")
+JOINT_METHODS = BUILTIN_MIMO  # block-Hankel forms: shared poles over channels
 #: The data pass untouched inside this peak range, else they are scaled by a power of 2.
 _PEAK_RANGE = (2.0**-100, 2.0**100)
 

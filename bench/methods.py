@@ -49,10 +49,12 @@ import traceback
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .errors import UserError
+
+if TYPE_CHECKING:  # numpy is imported where poles are checked: the command line reads the names
+    import numpy as np
 
 ENTRY_POINT_GROUP = "mstd_bench.estimators"
 
@@ -65,7 +67,8 @@ BUILTIN = {
     "tls-esprit": "total least squares on the right signal subspace (Roy & Kailath 1989)",
     "mstd-iter": "Cadzow's structured low-rank iterations, then MSTD (Cadzow 1988)",
 }
-#: Built-in estimators with a block-Hankel (MIMO) form.
+#: Built-in estimators with a block-Hankel (MIMO) form; ``identify`` runs them jointly over
+#: several channels.
 BUILTIN_MIMO = ("era", "mstd")
 
 
@@ -351,6 +354,8 @@ def call(method: Method, y: np.ndarray, columns: int, order: int, dt: float) -> 
         When the estimator raises or returns anything but an (R, m) numeric array (or an object
         whose ``poles`` is one).
     """
+    import numpy as np
+
     who = f"estimator {method.name!r} ({method.target})"
     fn = _function(method)
     try:
