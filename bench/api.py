@@ -18,7 +18,8 @@ from . import identification as _engine
 
 class IdentifyWarning(UserWarning):
     """Something in a record the user should know about (an offset, too few singular values
-    above the rounding floor, bootstrap records that missed a mode)."""
+    above the rounding floor, bootstrap records that missed a mode).
+    """
 
 
 #: Smallest and largest sampling interval accepted (s): beyond, 1 / dt or pi / dt overflow or
@@ -113,7 +114,8 @@ class Identification:
         """Every oscillatory pole of every order of the stabilisation diagrams, as a tidy
         :class:`pandas.DataFrame`: ``record`` (for a batch), ``order``, ``frequency_hz``,
         ``damping``, ``stability`` (new, frequency, damping, shape or stable against the
-        previous order) and ``mode`` (the physical mode it belongs to, 0 for none)."""
+        previous order) and ``mode`` (the physical mode it belongs to, 0 for none).
+        """
         import pandas as pd
 
         frames = []
@@ -214,7 +216,8 @@ def check_orders(orders) -> tuple[int, ...]:
 
 def _array(y) -> np.ndarray:
     """``y`` as a real float array; ValueError for anything else (scipy's convention for
-    argument errors), naming what is wrong."""
+    argument errors), naming what is wrong.
+    """
     if np.ma.isMaskedArray(y):
         masked = int(np.ma.getmaskarray(y).sum())
         if masked:

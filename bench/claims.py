@@ -59,7 +59,8 @@ def applies(methods, reference) -> bool:
 
 def combine(verdicts) -> str:
     """Fails if any part fails; n/a if no part was testable; holds if every part holds;
-    undecided otherwise (some part undecided or not testable)."""
+    undecided otherwise (some part undecided or not testable).
+    """
     verdicts = list(verdicts)
     if FAILS in verdicts:
         return FAILS

@@ -543,7 +543,8 @@ def methods(
         help="Also list the plugins of this study config.", show_default=False)] = None,
 ) -> None:
     """List every estimator available: built-in, peers' (pip install 'mstd-bench[peers]'),
-    entry points (group mstd_bench.estimators) and a config's plugins."""
+    entry points (group mstd_bench.estimators) and a config's plugins.
+    """
     import tomllib
 
     from .config import load_config
@@ -568,7 +569,8 @@ def methods(
 
 class _IdentifyProgress:
     """``identify``'s progress: silent for the first seconds, then a line that rewrites itself
-    on a terminal, or a plain line every 10 s otherwise (stderr)."""
+    on a terminal, or a plain line every 10 s otherwise (stderr).
+    """
 
     def __init__(self, clock=time.monotonic, stream=None, tty: bool | None = None):
         self.clock, self.stream = clock, stream or sys.stderr

@@ -105,7 +105,8 @@ def _first_difference(a, b, path: str) -> tuple[str, object, object] | None:
 
 def check_comparable(run_manifest: dict, base_manifest: dict) -> None:
     """Raise :class:`Mismatch` unless the signals, noise models, swept fields and model orders
-    agree, naming the first field that differs."""
+    agree, naming the first field that differs.
+    """
     run_cfg, base_cfg = run_manifest.get("config", {}), base_manifest.get("config", {})
     for section, key in (("signal", None), ("noise", None), ("sweep", "axes"),
                          ("estimate", "order")):
@@ -270,14 +271,17 @@ class Comparison:
 
     @property
     def rows(self) -> int:
+        """Grid rows compared."""
         return len(self.failure_table)
 
     @property
     def tests(self) -> int:
+        """Tests made: z-scores and failure counts."""
         return len(self.z_table) + len(self.failure_table)
 
     @property
     def passed(self) -> bool:
+        """Whether every test is within its limit."""
         return bool(self.z_table.ok.all() and self.failure_table.ok.all())
 
     @property
@@ -287,10 +291,12 @@ class Comparison:
 
     @property
     def largest_abs_z(self) -> float:
+        """The largest |z| over the z-scores (NaN without any)."""
         return float(self.z_table.z.abs().max()) if len(self.z_table) else math.nan
 
     @property
     def smallest_p(self) -> float:
+        """The smallest failure-test p-value (NaN without any)."""
         return float(self.failure_table.p.min()) if len(self.failure_table) else math.nan
 
     def report(self) -> list[str]:

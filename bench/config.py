@@ -162,7 +162,8 @@ class Config:
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved config as plain data: a config document (TOML/JSON-able) that
-        :func:`parse_config` reads back into this study."""
+        :func:`parse_config` reads back into this study.
+        """
         d = {"name": self.name}
         sig = self.signal
         d["signal"] = {"samples": sig.samples, "dt": sig.dt, "frequency_unit": sig.frequency_unit}
@@ -195,7 +196,8 @@ class Config:
 
     def study_hash(self) -> str:
         """Hash of everything that determines the results: the config without ``[run]``, the
-        external estimators' identities, the storage format version and the kernel version."""
+        external estimators' identities, the storage format version and the kernel version.
+        """
         d = self.to_dict()
         del d["run"]
         if self.estimate.external:
@@ -306,7 +308,8 @@ def _columns(raw: Any, samples: int, order: int, outputs: int, inputs: int,
              methods: tuple[str, ...],
              source: str | None) -> tuple[tuple[int, ...], tuple[float, ...] | None]:
     """The column counts (and fractions, if given so), each checked against
-    :func:`column_range` (of the study's methods) before any is listed."""
+    :func:`column_range` (of the study's methods) before any is listed.
+    """
     field = "sweep.columns"
     lo, hi = column_range(samples, order, outputs, inputs, methods)
 
@@ -491,7 +494,8 @@ _MODE_AXIS = re.compile(r"modes\.([1-9][0-9]*)\.(amplitude|frequency|damping)")
 
 def _axes(doc: dict, source: str | None) -> tuple[Axis, ...]:
     """``[sweep.axes]``: known fields, non-empty lists of distinct values (the values' own
-    rules are checked point by point, by the same code as the fields')."""
+    rules are checked point by point, by the same code as the fields').
+    """
     sw = doc.get("sweep")
     raw = sw.get("axes", {}) if isinstance(sw, dict) else {}
     if not isinstance(raw, dict):

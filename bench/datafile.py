@@ -89,9 +89,10 @@ class Record:
 
 
 def parse_delimiter(text: str | None) -> object:
-    """The delimiter a ``--delimiter`` value names: ``auto`` (Ellipsis), one character, the
-    escape ``\\t`` (as typed in a shell, or a real tab), ``tab``, or ``space`` / ``whitespace``
-    (None: runs of blanks)."""
+    r"""The delimiter a ``--delimiter`` value names: ``auto`` (Ellipsis), one character, the
+    escape ``\t`` (as typed in a shell, or a real tab), ``tab``, or ``space`` / ``whitespace``
+    (None: runs of blanks).
+    """
     if text is None or text == "auto":
         return ...
     named = {"\\t": "\t", "tab": "\t", "\t": "\t", "space": None, "whitespace": None, " ": None,
@@ -138,7 +139,8 @@ def _is_number(field: str) -> bool:
 
 def _numeric_looking(field: str) -> bool:
     """A field made of digits and number punctuation only (``1_000``, ``1,5``, ``1.2.3``): a
-    mistyped number, never a channel name."""
+    mistyped number, never a channel name.
+    """
     f = field.strip().strip('"')
     return bool(f) and set(f) <= _NUMBER_CHARS and any(ch.isdigit() for ch in f)
 
@@ -146,7 +148,8 @@ def _numeric_looking(field: str) -> bool:
 def _sniff(lines: list[str]):
     """The delimiter of a text file from its first content lines (see :func:`parse_delimiter`):
     the first of tab, ';', ',' and '|' that splits at least half the sampled lines into the same
-    number (2 or more) of fields, else whitespace."""
+    number (2 or more) of fields, else whitespace.
+    """
     for cand in ("\t", ";", ",", "|"):
         try:
             counts = [len(_fields(ln, cand)) for ln in lines]
@@ -208,7 +211,8 @@ class _TextReader:
 
     def read(self) -> tuple[list[str] | None, np.ndarray]:
         """Header names (or None) and the data (rows, columns); :meth:`line_of` finds a row's
-        line where a message needs it."""
+        line where a message needs it.
+        """
         lines = self._lines()
         head: list[tuple[int, str]] = []  # the first content lines, to sniff and find the header
         for no, line in lines:
@@ -325,8 +329,10 @@ class _TextReader:
                         + (" (a header line must have no numeric field)" if first else ""))
 
     def line_of(self, row: int) -> tuple[int, str]:
-        """The line number and content of data row ``row`` (0-based), by a scan from the first
-        data line."""
+        """The line number and content of data row ``row`` (0-based).
+
+        Found by a scan from the first data line.
+        """
         k = -1
         for no, line in self._lines():
             if no >= self.first_data and _content(line):
@@ -437,7 +443,8 @@ def _time_name(name: str) -> tuple[bool, str | None]:
 
 def parse_bound(text, name: str):
     """A ``--start`` / ``--stop`` value: ``("samples", k)`` for an integer, ``("time", s)`` for
-    a number with a unit (``2.5s``, ``300ms``, ``40us``)."""
+    a number with a unit (``2.5s``, ``300ms``, ``40us``).
+    """
     if isinstance(text, int | np.integer) and not isinstance(text, bool):
         return "samples", int(text)
     s = str(text).strip()
@@ -463,7 +470,7 @@ def read_record(path: str | Path, *, dt: float | None = None,
                 time_column: int | str | None = None, time_unit: str | None = None,
                 delimiter: str | None = "auto", variable: str | None = None,
                 start=None, stop=None, decimate: int | None = None, progress=None) -> Record:
-    """Read a record file (see the module docstring for the formats).
+    r"""Read a record file (see the module docstring for the formats).
 
     Parameters
     ----------
@@ -479,7 +486,7 @@ def read_record(path: str | Path, *, dt: float | None = None,
     time_unit : {"s", "ms", "us"}, optional
         Unit of the time column (default: the header name's, else s).
     delimiter : str, optional
-        ``auto`` (default: detected), one character, ``\\t`` / ``tab`` or ``space``.
+        ``auto`` (default: detected), one character, ``\t`` / ``tab`` or ``space``.
     variable : str, optional
         The array of an ``.npz`` or ``.mat`` file.
     start, stop : int or str, optional

@@ -294,7 +294,8 @@ class Realisation:
 def _basis(z: np.ndarray, t: np.ndarray, samples: int) -> np.ndarray:
     """Real least-squares basis of the poles at times ``t``: per oscillatory pole (Im z > 0)
     ``Re`` and ``Im`` of ``z^(t - t0)``, per real pole ``z^(t - t0)``, with ``t0 = 0`` inside
-    the unit circle and ``N - 1`` outside (so every column peaks at 1 and none overflows)."""
+    the unit circle and ``N - 1`` outside (so every column peaks at 1 and none overflows).
+    """
     cols = []
     for zk in z:
         if zk.imag < 0:
@@ -378,7 +379,8 @@ def normalised_shape(c: np.ndarray) -> np.ndarray:
 
 def mpc(phi: np.ndarray) -> np.ndarray:
     """Modal phase collinearity ``|phi^T phi|^2 / (phi^H phi)^2`` per row: 1 for a real (normal)
-    mode shape, 0 for a circular one; unchanged by any complex scaling (Pappa et al. 1993)."""
+    mode shape, 0 for a circular one; unchanged by any complex scaling (Pappa et al. 1993).
+    """
     phi = np.atleast_2d(phi)
     num = np.abs(np.einsum("ko,ko->k", phi, phi)) ** 2
     den = np.einsum("ko,ko->k", phi.conj(), phi).real ** 2
@@ -528,7 +530,8 @@ def cluster(orders: np.ndarray, f: np.ndarray, stable: np.ndarray, tol_frequency
 
 def default_min_stable(count: int) -> int:
     """Orders a physical mode must be stable in by default: a third of the diagram's orders,
-    at least 3 (all of them when the diagram has fewer than 3 orders after the first)."""
+    at least 3 (all of them when the diagram has fewer than 3 orders after the first).
+    """
     return max(min(3, max(count - 1, 1)), -(-count // 3))
 
 
@@ -685,7 +688,8 @@ def interval_summary(estimates: np.ndarray, centre: np.ndarray, confidence: floa
 
 def apply_detrend(y: np.ndarray, kind: str, axis: int = 0) -> np.ndarray:
     """``y`` without its mean (``"mean"``) or least-squares line (``"linear"``) along ``axis``;
-    ``"none"`` returns it unchanged."""
+    ``"none"`` returns it unchanged.
+    """
     if kind == "none":
         return y
     from scipy.signal import detrend
@@ -807,7 +811,8 @@ def _continuous(z: np.ndarray, dt: float) -> np.ndarray:
 def _poles_by_method(y: np.ndarray, settings: Settings):
     """A function ``(order, shapes) -> z`` or ``(z, phi)`` giving every order's poles (and
     realisation shapes), the singular values and the rank above the rounding floor (None: not
-    computed)."""
+    computed).
+    """
     method, c = settings.method, settings.columns
     if method in JOINT_METHODS:
         real = Realisation(grams(y[None], c)[0], y[:c + 1], method)
@@ -956,7 +961,8 @@ def _offset_notes(z, mean, std, n_samp) -> list[str]:
 def _diagram(at, settings: Settings, dt: float, p: int,
              progress=None) -> tuple[Stabilisation, np.ndarray]:
     """The stabilisation diagram of ``settings.orders`` with its physical modes, and each
-    pole's index among its order's oscillatory poles."""
+    pole's index among its order's oscillatory poles.
+    """
     orders = settings.orders
     rec = {"order": [], "f": [], "d": [], "s": [], "cls": [], "local": []}
     prev = (np.empty(0), np.empty(0), None)

@@ -115,6 +115,7 @@ class Method:
 
     @property
     def builtin(self) -> bool:
+        """Whether it is one of this tool's kernels."""
         return self.kind == "built-in"
 
     def identity(self) -> dict:
@@ -124,6 +125,7 @@ class Method:
 
 
 def builtin(name: str) -> Method:
+    """The built-in estimator ``name`` (a key of :data:`BUILTIN`)."""
     return Method(name, "built-in", BUILTIN[name], mimo=name in BUILTIN_MIMO)
 
 
@@ -313,7 +315,8 @@ def catalogue(plugins: Mapping[str, str] | None = None,
 @functools.lru_cache(maxsize=64)
 def _function(method: Method) -> Callable:
     """The function of an external estimator, imported once per process and checked to be
-    the code the study was keyed by."""
+    the code the study was keyed by.
+    """
     where, qualname = method.target.rsplit(":", 1)
     if where.endswith(".py"):
         module = _file_module(Path(where), method.sha256)

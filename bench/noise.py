@@ -111,6 +111,7 @@ class NoiseModel:
     phi: float = 0.0
 
     def __post_init__(self) -> None:
+        """Refuse an unknown kind or a parameter out of range."""
         if not isinstance(self.kind, str) or self.kind not in KINDS:
             raise NoiseModelError("kind", self.kind, f"must be one of {', '.join(KINDS)}")
         if (isinstance(self.phi, bool) or not isinstance(self.phi, Real)

@@ -244,7 +244,8 @@ def _figures(run: Run, summary: pd.DataFrame, differences: pd.DataFrame,
 
 def draw(stem: Path, plot: str, table: pd.DataFrame, kw: dict) -> list[Path]:
     """Build one figure from its table and write it in every format (a unit of work a worker
-    process can take: matplotlib is imported where the figure is drawn)."""
+    process can take: matplotlib is imported where the figure is drawn).
+    """
     from . import plotting
 
     return plotting.save(getattr(plotting, plot)(table, **kw), stem, FORMATS)
@@ -252,7 +253,8 @@ def draw(stem: Path, plot: str, table: pd.DataFrame, kw: dict) -> list[Path]:
 
 def _draw_all(root: Path, jobs: list[tuple], runner=None) -> list[Path]:
     """Every figure, on the run's worker processes when it has two or more (each figure in a
-    process of its own: drawing is the costliest step after the sweep), else here."""
+    process of its own: drawing is the costliest step after the sweep), else here.
+    """
     tasks = [(root / stem, plot, table, kw) for stem, plot, table, kw in jobs]
     if runner is not None and getattr(runner, "workers", 1) > 1 and len(tasks) > 1:
         return [p for paths in runner.map(draw, tasks) for p in paths]

@@ -70,7 +70,8 @@ def _label(keys: list[str], values: tuple) -> str:
 def _others(table: pd.DataFrame, x: str, keys: tuple[str, ...]) -> list[str]:
     """The keys that make rows of panels when ``x`` is on the horizontal axis: every key but
     ``x``; the column count counts as a key (through its fraction of the record length, where
-    the study gives it so) unless it is ``x``."""
+    the study gives it so) unless it is ``x``.
+    """
     column_key = "column_fraction" if "column_fraction" in keys else "columns"
     candidates = [k for k in keys if k != "column_fraction"] + [column_key]
     return [k for k in candidates if k in table and k != x

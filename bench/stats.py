@@ -338,8 +338,10 @@ def trends_table(
 
 
 def _keyed(table: pd.DataFrame, values: dict, fractions: dict[int, float] | None) -> pd.DataFrame:
-    """``table`` with the scenario point's swept values (and column fractions) as key columns
-    in front."""
+    """``table`` with the scenario point's swept values (and column fractions) in front.
+
+    They are key columns, before the table's own.
+    """
     front = {field: [v] * len(table) for field, v in values.items()}
     if fractions is not None and "columns" in table:
         front["column_fraction"] = table["columns"].map(fractions).to_numpy()

@@ -388,7 +388,8 @@ class Run:
 
     def key_columns(self) -> list[str]:
         """A swept study's key columns besides (snr_db, columns, method, mode): its swept
-        fields, and ``column_fraction`` where column counts were given as fractions."""
+        fields, and ``column_fraction`` where column counts were given as fractions.
+        """
         sweep = self.config["sweep"]
         axes = list(sweep.get("axes") or {})
         fractions = isinstance(sweep.get("columns"), dict) and "fractions" in sweep["columns"]
@@ -481,6 +482,7 @@ class RunStore:
 
     @property
     def chunk_dir(self) -> Path:
+        """The directory of the work units' files."""
         return self.root / CHUNKS
 
     # ---------------------------------------------------------------- opening
@@ -612,6 +614,7 @@ class RunStore:
     # ---------------------------------------------------------------- writing
 
     def write_manifest(self) -> None:
+        """Write the manifest as it stands (atomically)."""
         atomic_text(self.root / MANIFEST, json.dumps(self.manifest, indent=2) + "\n")
 
     def record(self, name: str, rows: int | None = None) -> None:

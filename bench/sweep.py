@@ -207,6 +207,7 @@ class LocalBackend:
 
     def run(self, config: Config, units: list[WorkUnit],
             on_unit: Callable[[UnitResult], None]) -> None:
+        """Compute ``units``, calling ``on_unit`` with each result as it finishes."""
         if self.workers == 1 or len(units) <= 1:
             for u in units:
                 on_unit(run_unit(config, u))
@@ -284,6 +285,7 @@ class DaskBackend:
 
     def run(self, config: Config, units: list[WorkUnit],
             on_unit: Callable[[UnitResult], None]) -> None:
+        """Compute ``units``, calling ``on_unit`` with each result as it finishes."""
         with parallel_config(backend="dask", client=self.client):
             parallel = Parallel(n_jobs=-1, return_as="generator_unordered")
             for res in parallel(delayed(run_unit)(config, u) for u in units):
@@ -294,6 +296,7 @@ class DaskBackend:
         return [fn(*task) for task in tasks]
 
     def close(self) -> None:
+        """Disconnect from the scheduler."""
         self.client.close()
 
 
@@ -369,7 +372,8 @@ def check_memory(config: Config, workers: int, available: int | None = None) -> 
 
 def assemble(config: Config, results: Iterable[UnitResult], point: int = 0) -> SweepResult:
     """Place one scenario point's unit results into the full arrays (methods, snr, columns,
-    realisations, modes); the results of other points are skipped."""
+    realisations, modes); the results of other points are skipped.
+    """
     cfg = config.point(point)
     shape = (
         len(cfg.estimate.methods),

@@ -13,8 +13,10 @@ import numpy as np
 
 @dataclass(frozen=True)
 class WorkUnit:
-    """Column count ``columns`` of scenario point ``point`` for realisations
-    ``start .. stop - 1``."""
+    """A work unit: column count ``columns`` of scenario point ``point``.
+
+    For realisations ``start .. stop - 1``, at every SNR and for every method.
+    """
 
     columns: int
     start: int
@@ -49,7 +51,8 @@ class UnitResult:
 @dataclass(frozen=True)
 class SweepResult:
     """All per-realisation estimates of one scenario point: arrays of shape (methods, snr,
-    columns, realisations, modes)."""
+    columns, realisations, modes).
+    """
 
     damping: np.ndarray
     frequency_hz: np.ndarray
