@@ -18,7 +18,8 @@ from . import identification as _engine
 
 class IdentifyWarning(UserWarning):
     """Something in a record the user should know about (an offset, too few singular values
-    above the rounding floor, bootstrap records that missed a mode)."""
+    above the rounding floor, bootstrap records that missed a mode).
+    """
 
 
 #: Smallest and largest sampling interval accepted (s): beyond, 1 / dt or pi / dt overflow or
@@ -113,7 +114,8 @@ class Identification:
         """Every oscillatory pole of every order of the stabilisation diagrams, as a tidy
         :class:`pandas.DataFrame`: ``record`` (for a batch), ``order``, ``frequency_hz``,
         ``damping``, ``stability`` (new, frequency, damping, shape or stable against the
-        previous order) and ``mode`` (the physical mode it belongs to, 0 for none)."""
+        previous order) and ``mode`` (the physical mode it belongs to, 0 for none).
+        """
         import pandas as pd
 
         frames = []
@@ -214,7 +216,8 @@ def check_orders(orders) -> tuple[int, ...]:
 
 def _array(y) -> np.ndarray:
     """``y`` as a real float array; ValueError for anything else (scipy's convention for
-    argument errors), naming what is wrong."""
+    argument errors), naming what is wrong.
+    """
     if np.ma.isMaskedArray(y):
         masked = int(np.ma.getmaskarray(y).sum())
         if masked:
@@ -349,11 +352,11 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
     >>> bool(r.uncertainty["damping_ci_low"][0] < 0.02 < r.uncertainty["damping_ci_high"][0])
     True
     """
-    from .kernels import ESTIMATORS
     from .kernels.hankel import check_columns
+    from .methods import BUILTIN
 
-    if not isinstance(method, str) or method not in ESTIMATORS:
-        raise ValueError(f"method={method!r}: must be one of {', '.join(ESTIMATORS)}")
+    if not isinstance(method, str) or method not in BUILTIN:
+        raise ValueError(f"method={method!r}: must be one of {', '.join(BUILTIN)}")
     dt = _real("dt", dt, *DT_RANGE, open_low=False)
     if orders is not None:
         orders = check_orders(orders)
@@ -401,7 +404,7 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
         if columns > _engine.MAX_COLUMNS:
             raise ValueError(f"columns={columns}: at most {_engine.MAX_COLUMNS} (the Gram "
                              "matrix is (c + 1) x (c + 1)); decimate an oversampled record")
-    check_columns(n_samp, columns, top, p, 1)
+    check_columns(n_samp, columns, top, p, 1, methods=(method,))
     if method not in _engine.JOINT_METHODS and (n_samp - columns) * (columns + 1) > 2**25:
         raise ValueError(f"method={method!r} takes a full SVD of the {n_samp - columns} x "
                          f"{columns + 1} Hankel matrix, more than 2^25 entries: use 'era' or "

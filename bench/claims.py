@@ -41,8 +41,9 @@ import numpy as np
 import pandas as pd
 from scipy.special import stdtrit
 
+from .stats import LEVEL
+
 HOLDS, FAILS, UNDECIDED, NOT_APPLICABLE = "holds", "fails", "undecided", "n/a"
-LEVEL = 0.95
 CLAIM_TEXT = {
     "C1": "ERA - MSTD mean damping is positive for every c and falls as c grows",
     "C2": "ERA - MSTD RMS damping error is positive for c below the centre and shrinks as c grows",
@@ -58,7 +59,8 @@ def applies(methods, reference) -> bool:
 
 def combine(verdicts) -> str:
     """Fails if any part fails; n/a if no part was testable; holds if every part holds;
-    undecided otherwise (some part undecided or not testable)."""
+    undecided otherwise (some part undecided or not testable).
+    """
     verdicts = list(verdicts)
     if FAILS in verdicts:
         return FAILS
@@ -273,3 +275,33 @@ def verdicts(claims: pd.DataFrame, headline: float | None) -> pd.DataFrame:
         out.append({"claim": claim, "verdict": verdict, "text": CLAIM_TEXT[claim],
                     "reason": _reason(sel, verdict)})
     return pd.DataFrame(out)
+
+
+def report(verdicts: pd.DataFrame, parts: pd.DataFrame) -> list[str]:
+    """The text ``mstd-bench verify`` prints: one line per claim, then one per part.
+
+    Parameters
+    ----------
+    verdicts : DataFrame
+        :func:`verdicts` of the claims.
+    parts : DataFrame
+        The judged parts (``claims.csv``).
+
+    Returns
+    -------
+    list of str
+        The lines, without line ends.
+    """
+    lines = [f"{'claim':6} {'verdict':10} statement"]
+    for r in verdicts.itertuples():
+        lines.append(f"{r.claim:6} {r.verdict:10} {r.text}")
+        if isinstance(r.reason, str) and r.reason:
+            lines.append(f"{'':17} why: {r.reason}")
+    lines.append("")
+    lines.append(f"{'claim':5} {'SNR':>5} {'mode':>4} {'verdict':10} {'estimate':>11} "
+                 f"{f'{100 * LEVEL:g}% interval':>25}  part / statistic")
+    for r in parts.itertuples():
+        snr = "" if r.snr_db != r.snr_db else f"{r.snr_db:g}"
+        lines.append(f"{r.claim:5} {snr:>5} {r.mode:>4} {r.verdict:10} {r.estimate:11.3e} "
+                     f"[{r.ci_low:11.3e}, {r.ci_high:11.3e}]  {r.part}; {r.statistic}")
+    return lines

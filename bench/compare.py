@@ -61,8 +61,9 @@ import pandas as pd
 from scipy import stats as _st
 
 from .errors import UserError
+from .store import GRID_KEY
 
-KEYS = ["snr_db", "columns", "method", "mode"]
+KEYS = list(GRID_KEY)
 CHECKED = {
     "mean_damping": "se_mean_damping",
     "rms_damping": "se_rms_damping",
@@ -104,7 +105,8 @@ def _first_difference(a, b, path: str) -> tuple[str, object, object] | None:
 
 def check_comparable(run_manifest: dict, base_manifest: dict) -> None:
     """Raise :class:`Mismatch` unless the signals, noise models, swept fields and model orders
-    agree, naming the first field that differs."""
+    agree, naming the first field that differs.
+    """
     run_cfg, base_cfg = run_manifest.get("config", {}), base_manifest.get("config", {})
     for section, key in (("signal", None), ("noise", None), ("sweep", "axes"),
                          ("estimate", "order")):
@@ -269,14 +271,17 @@ class Comparison:
 
     @property
     def rows(self) -> int:
+        """Grid rows compared."""
         return len(self.failure_table)
 
     @property
     def tests(self) -> int:
+        """Tests made: z-scores and failure counts."""
         return len(self.z_table) + len(self.failure_table)
 
     @property
     def passed(self) -> bool:
+        """Whether every test is within its limit."""
         return bool(self.z_table.ok.all() and self.failure_table.ok.all())
 
     @property
@@ -286,11 +291,45 @@ class Comparison:
 
     @property
     def largest_abs_z(self) -> float:
+        """The largest |z| over the z-scores (NaN without any)."""
         return float(self.z_table.z.abs().max()) if len(self.z_table) else math.nan
 
     @property
     def smallest_p(self) -> float:
+        """The smallest failure-test p-value (NaN without any)."""
         return float(self.failure_table.p.min()) if len(self.failure_table) else math.nan
+
+    def report(self) -> list[str]:
+        """The gate's text report: the summary line, then every test outside its limit.
+
+        Returns
+        -------
+        list of str
+            The lines, without line ends.
+        """
+        lines: list[str] = []
+        zt, ft = self.z_table, self.failure_table
+        if self.alpha is not None:
+            rule = (f"family-wise alpha {self.alpha:g}, Bonferroni: |z| limit "
+                    f"{self.z_limit:.3g} (Student t where realisations are few, up to "
+                    f"{self.largest_limit:.3g}), failure p limit {self.p_limit:.3g}")
+        else:
+            rule = (f"no multiplicity control: |z| limit {self.z_limit:g} per statistic, failure "
+                    f"p limit {self.p_limit:.3g} per row")
+        lines.append(f"compared {self.rows} rows: {self.tests} tests ({len(zt)} z-scores, "
+                     f"{len(ft)} failure counts); {rule}; largest |z| = {self.largest_abs_z:.2f}, "
+                     f"smallest failure p = {self.smallest_p:.3g}")
+        bad_z, bad_f = zt[~zt.ok], ft[~ft.ok]
+        if len(bad_z) + len(bad_f):
+            lines.append(f"{len(bad_z) + len(bad_f)} outside the limit:")
+        for _, r in bad_z.iterrows():
+            lines.append(f"  {self.row_name(r)} {r.statistic}: run {r.run:.6g}, baseline "
+                         f"{r.baseline:.6g}, z = {r.z:.2f} (limit {r.limit:.3g})")
+        for _, r in bad_f.iterrows():
+            lines.append(f"  {self.row_name(r)} failures: run {r.run_failures}/"
+                         f"{r.run_realisations}, baseline {r.baseline_failures}/"
+                         f"{r.baseline_realisations}, p = {r.p:.3g}")
+        return lines
 
     def verdict(self) -> dict:
         """The result as a JSON-ready dict: counts, limits, extremes and the tests that failed.

@@ -49,10 +49,12 @@ import traceback
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .errors import UserError
+
+if TYPE_CHECKING:  # numpy is imported where poles are checked: the command line reads the names
+    import numpy as np
 
 ENTRY_POINT_GROUP = "mstd_bench.estimators"
 
@@ -65,7 +67,8 @@ BUILTIN = {
     "tls-esprit": "total least squares on the right signal subspace (Roy & Kailath 1989)",
     "mstd-iter": "Cadzow's structured low-rank iterations, then MSTD (Cadzow 1988)",
 }
-#: Built-in estimators with a block-Hankel (MIMO) form.
+#: Built-in estimators with a block-Hankel (MIMO) form; ``identify`` runs them jointly over
+#: several channels.
 BUILTIN_MIMO = ("era", "mstd")
 
 
@@ -112,6 +115,7 @@ class Method:
 
     @property
     def builtin(self) -> bool:
+        """Whether it is one of this tool's kernels."""
         return self.kind == "built-in"
 
     def identity(self) -> dict:
@@ -121,6 +125,7 @@ class Method:
 
 
 def builtin(name: str) -> Method:
+    """The built-in estimator ``name`` (a key of :data:`BUILTIN`)."""
     return Method(name, "built-in", BUILTIN[name], mimo=name in BUILTIN_MIMO)
 
 
@@ -310,7 +315,8 @@ def catalogue(plugins: Mapping[str, str] | None = None,
 @functools.lru_cache(maxsize=64)
 def _function(method: Method) -> Callable:
     """The function of an external estimator, imported once per process and checked to be
-    the code the study was keyed by."""
+    the code the study was keyed by.
+    """
     where, qualname = method.target.rsplit(":", 1)
     if where.endswith(".py"):
         module = _file_module(Path(where), method.sha256)
@@ -351,6 +357,8 @@ def call(method: Method, y: np.ndarray, columns: int, order: int, dt: float) -> 
         When the estimator raises or returns anything but an (R, m) numeric array (or an object
         whose ``poles`` is one).
     """
+    import numpy as np
+
     who = f"estimator {method.name!r} ({method.target})"
     fn = _function(method)
     try:
