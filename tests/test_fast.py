@@ -12,7 +12,6 @@ import pytest
 from conftest import note_signal
 
 from bench.config import load_config
-from bench.kernels.hankel import column_range
 from bench.kernels import (
     ESTIMATORS,
     LOOP_ESTIMATORS,
@@ -33,6 +32,7 @@ from bench.kernels import (
     top_eigh,
 )
 from bench.kernels import fast as fast_mod
+from bench.kernels.hankel import column_range
 from bench.kernels.subspace import eigvals_or_nan
 from bench.signals import Mode, SignalModel
 from bench.sweep import paired_modes
