@@ -5,7 +5,15 @@ import pytest
 from conftest import note_signal
 from plain_reference import POLES, estimate_one
 
-from bench.kernels import ESTIMATORS, era, estimate_poles, mstd, shift_matrix
+from bench.kernels import (
+    ESTIMATORS,
+    LOOP_ESTIMATORS,
+    MIMO_LOOP_ESTIMATORS,
+    era,
+    estimate_poles,
+    mstd,
+    shift_matrix,
+)
 from bench.sweep import paired_modes
 
 
@@ -68,6 +76,34 @@ def test_batched_equals_single_signal(method, rng):
         single = method(y[idx], 70, 4)
         np.testing.assert_allclose(batched.poles[idx], single.poles, rtol=1e-13, atol=1e-15)
         np.testing.assert_allclose(batched.singular_values[idx], single.singular_values, rtol=1e-13)
+
+
+@pytest.mark.parametrize("method", list(LOOP_ESTIMATORS))
+def test_loop_kernels_keep_the_leading_batch_axes(method, rng):
+    """The plain loops keep the kernels' batch rule: any leading axes in, the same out, each
+    record's result that of the record alone (one SVD per record, so bit for bit)."""
+    kernel = LOOP_ESTIMATORS[method]
+    y = note_signal().clean()[:150] + 0.3 * rng.standard_normal((2, 3, 150))
+    batched = kernel(y, 70, 4)
+    assert batched.poles.shape == (2, 3, 4)
+    for idx in np.ndindex(2, 3):
+        single = kernel(y[idx], 70, 4)
+        assert single.poles.shape == (4,)
+        np.testing.assert_array_equal(batched.poles[idx], single.poles)
+        np.testing.assert_array_equal(batched.singular_values[idx], single.singular_values)
+
+
+@pytest.mark.parametrize("method", list(MIMO_LOOP_ESTIMATORS))
+def test_mimo_loop_kernels_keep_the_leading_batch_axes(method, rng):
+    kernel = MIMO_LOOP_ESTIMATORS[method]
+    y = rng.standard_normal((2, 2, 80, 2, 2)) + np.sin(0.3 * np.arange(80))[:, None, None]
+    batched = kernel(y, 30, 4)
+    assert batched.poles.shape == (2, 2, 4)
+    for idx in np.ndindex(2, 2):
+        single = kernel(y[idx], 30, 4)
+        assert single.poles.shape == (4,)
+        np.testing.assert_array_equal(batched.poles[idx], single.poles)
+        np.testing.assert_array_equal(batched.singular_values[idx], single.singular_values)
 
 
 def test_singular_values_are_those_of_h1_and_h(rng):

@@ -18,15 +18,20 @@ from .mstd import shift_matrix
 from .subspace import PoleEstimate, eigvals_or_nan, per_matrix_or_nan, scale_free
 
 
-def _per_row(y, columns, order, poles_of, svd_count, sample_axes=1) -> PoleEstimate:
-    """Apply ``poles_of(record, columns, order) -> (poles, singular values)`` to each record of
-    ``y`` (shape (R, N, ...)); ``svd_count`` singular values are kept per record."""
-    y = y.reshape((-1,) + y.shape[y.ndim - sample_axes:])
-    poles = np.empty((len(y), order), complex)
-    svs = np.empty((len(y), svd_count))
-    for k, row in enumerate(y):
-        poles[k], svs[k] = poles_of(row, columns, order)
-    return PoleEstimate(poles, svs)
+def _per_record(y, columns, order, poles_of, svd_count, sample_axes=1) -> PoleEstimate:
+    """Apply ``poles_of(record, columns, order) -> (poles, singular values)`` to each record.
+
+    ``y`` has any leading batch axes before the ``sample_axes`` axes of one record (``(N,)`` or
+    ``(N, p, q)``); the result has the same leading axes, ``svd_count`` singular values kept
+    per record.
+    """
+    lead = y.shape[:y.ndim - sample_axes]
+    flat = y.reshape((-1,) + y.shape[y.ndim - sample_axes:])
+    poles = np.empty((len(flat), order), complex)
+    svs = np.empty((len(flat), svd_count))
+    for k, record in enumerate(flat):
+        poles[k], svs[k] = poles_of(record, columns, order)
+    return PoleEstimate(poles.reshape(*lead, order), svs.reshape(*lead, svd_count))
 
 
 def _era_one(row, columns, order):
@@ -90,17 +95,16 @@ def _mstd_mimo_one(rec, columns, order):
 
 
 def _siso(y, columns, order, one, svd_columns, methods=()) -> PoleEstimate:
-    y = np.atleast_2d(np.asarray(y, dtype=float))
+    y = np.asarray(y, dtype=float)
     check_columns(y.shape[-1], columns, order, methods=methods)
-    return _per_row(y, columns, order, one, svd_columns)
+    return _per_record(y, columns, order, one, svd_columns)
 
 
 def _mimo(y, columns, order, one, block_columns) -> PoleEstimate:
     y = np.asarray(y, dtype=float)
-    lead, (n, p, q) = y.shape[:-3], y.shape[-3:]
+    n, p, q = y.shape[-3:]
     check_columns(n, columns, order, p, q)
-    est = _per_row(y, columns, order, one, min((n - columns) * p, block_columns * q), 3)
-    return PoleEstimate(est.poles.reshape(*lead, order), est.singular_values.reshape(*lead, -1))
+    return _per_record(y, columns, order, one, min((n - columns) * p, block_columns * q), 3)
 
 
 @scale_free()
