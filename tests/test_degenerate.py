@@ -133,6 +133,22 @@ def test_rank_deficient_mimo_records_give_nan_poles_not_an_exception(columns):
         np.testing.assert_array_equal(fast[m].singular_values, ref.singular_values[:, :4])
 
 
+@pytest.mark.parametrize("columns", [60, 140])  # column-side and row-side Gram
+@pytest.mark.parametrize("shape", [(1, 1), (1, 2), (2, 1)])
+def test_rank_deficient_records_of_any_block_shape_fall_back_to_the_plain_mimo_result(shape,
+                                                                                     columns):
+    """The fast block path hands a rank-deficient record to the plain block-Hankel kernels in
+    their own layout (a 1 x 1 block once went to them as a scalar record and raised): no
+    exception, and the fast result is the plain one exactly."""
+    y = _impulses(shape)
+    fast = estimate_poles(y, columns, 4, ("era", "mstd"), "fast")
+    for m in ("era", "mstd"):
+        ref = MIMO_ESTIMATORS[m](y, columns, 4)
+        np.testing.assert_array_equal(fast[m].poles, ref.poles)
+        np.testing.assert_array_equal(fast[m].singular_values, ref.singular_values[:, :4])
+        assert MIMO_LOOP_ESTIMATORS[m](y, columns, 4).poles.shape == (3, 4)
+
+
 def test_crb_of_coincident_modes_is_nan_not_an_exception():
     """Two identical modes make the Fisher matrix exactly singular: no bound exists."""
     sig = SignalModel((Mode(1.0, 1.0, 0.02), Mode(1.0, 1.0, 0.02)), 0.2, 200, "rad/s")

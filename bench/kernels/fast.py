@@ -528,7 +528,8 @@ def _by_blocks(y, columns, order, methods, plain, sample_axes):
     flat = y.reshape((-1,) + y.shape[y.ndim - sample_axes:])
     y4 = flat.reshape(flat.shape + (1, 1)) if sample_axes == 1 else flat
     scratch = _Scratch()
-    blocks = [_gram_block(y4[s:s + BLOCK], columns, order, methods, scratch, plain)
+    blocks = [_gram_block(y4[s:s + BLOCK], flat[s:s + BLOCK], columns, order, methods, scratch,
+                          plain)
               for s in range(0, max(len(y4), 1), BLOCK)]
     return {m: PoleEstimate(np.concatenate([b[m].poles for b in blocks]).reshape(*lead, order),
                             np.concatenate([b[m].singular_values for b in blocks])
@@ -600,116 +601,176 @@ def era_mstd_mimo(y: np.ndarray, columns: int, order: int,
     return _by_blocks(y, columns, order, methods, _plain_mimo(), 3)
 
 
-def _gram_block(y4: np.ndarray, columns: int, order: int, methods: tuple[str, ...],
-                scratch: _Scratch, plain: dict) -> dict[str, PoleEstimate]:
-    """One block of :func:`era_mstd` / :func:`era_mstd_mimo`: ``y4`` of shape (B, N, p, q).
+def _gram_block(y4: np.ndarray, records: np.ndarray, columns: int, order: int,
+                methods: tuple[str, ...], scratch: _Scratch, plain: dict) -> dict[str, PoleEstimate]:
+    """One block of :func:`era_mstd` / :func:`era_mstd_mimo`, on the smaller side's Gram.
 
-    With ``p = q = 1`` this is exactly the scalar computation (:func:`hankel_gram`, the
-    Sherman–Morrison shift of :func:`bench.kernels.mstd.shift_matrix`); Kung and TLS-ESPRIT
-    are scalar only.
+    Parameters
+    ----------
+    y4 : ndarray, shape (B, N, p, q)
+        The block's records as blocks (``p = q = 1`` for scalar records).
+    records : ndarray, shape (B, N) or (B, N, p, q)
+        The same records in the layout of the ``plain`` kernels, for the fallback.
+    columns : int
+        Column count ``c`` (block columns) of ERA's ``H1``.
+    order : int
+        Model order ``n``.
+    methods : tuple of str
+        Among :data:`SHARED`; Kung and TLS-ESPRIT for scalar records only.
+    scratch : _Scratch
+        Arrays reused across blocks.
+    plain : dict
+        Method name -> the plain kernel that recomputes a matrix failing its test.
+
+    Returns
+    -------
+    dict
+        Method name -> :class:`PoleEstimate` of shape (B, order).
+    """
+    bsz, n_samp, p_out, q_in = y4.shape
+    methods = tuple(dict.fromkeys(methods))
+    poles = {m: np.empty((bsz, order), complex) for m in methods}
+    sv = {m: np.empty((bsz, order)) for m in methods}
+    bad = {m: np.zeros(bsz, dtype=bool) for m in methods}
+    column_side = (columns + 1) * q_in <= (n_samp - columns) * p_out
+    side = _column_side if column_side else _row_side
+    side(y4, columns, order, methods, scratch, poles, sv, bad)
+    _fallback(records, columns, order, bad, poles, sv, plain)
+    return {m: PoleEstimate(poles[m], sv[m]) for m in methods}
+
+
+def _side_gram(y4, length, size, transpose, scratch):
+    """The Gram of one side of the block Hankel matrix and, on the GEMM path, its Hankel copy.
+
+    ``transpose``: the column side ``H^T H`` (the copy then holds ``H`` itself); otherwise the
+    row side ``Hr Hr^T`` (the copy holds ``Hr^T``). Scalar records take :func:`hankel_gram`,
+    whose structured path fills no copy beyond ``_STRUCTURED_FROM``.
+    """
+    bsz, _, p_out, q_in = y4.shape
+    a, b = (q_in, p_out) if transpose else (p_out, q_in)
+    out = scratch.get("gram", (bsz, size * a, size * a))
+    work = scratch.get("hankel", (bsz, length * b, size * a))
+    if p_out == q_in == 1:
+        return hankel_gram(y4[:, :, 0, 0], length, size, out, work), work
+    src = np.swapaxes(y4, -1, -2) if transpose else y4
+    return block_hankel_gram(src, length, size, out, work), work
+
+
+def _singular_values(w):
+    """Singular values from Gram eigenvalues ``w`` (a rounding-level negative one gives 0)."""
+    return np.sqrt(np.maximum(w, 0.0))
+
+
+def _leading_subspace(gram, order, start, methods, sv, bad):
+    """The leading subspace of ``H`` shared by MSTD, Kung and TLS-ESPRIT (those in ``methods``).
+
+    Iterates ``gram`` (overwritten) from ``start`` and records the singular values and the
+    convergence test of every such method; returns the ``order`` leading Ritz values and
+    vectors.
+    """
+    wb, xb, ok = top_eigh(gram, order, start, overwrite=True)
+    w, x = wb[:, :order], xb[:, :, :order]
+    for meth in methods:
+        bad[meth] = ~ok
+        sv[meth][:] = _singular_values(w)
+    return w, x
+
+
+def _column_side(y4, columns, order, methods, scratch, poles, sv, bad):
+    """Fill ``poles``, ``sv``, ``bad`` from ``G = H^T H`` (``(c + 1) q`` square; ``c q <= r p``).
+
+    ERA: the leading eigenvectors ``Q`` of ``H1^T H1 = G[:cq, :cq]``, ``A`` similar to
+    ``Q^T (H1^T H2) Q / w`` with ``H1^T H2 = G[:cq, q:]``. MSTD and TLS-ESPRIT: the leading
+    eigenvectors ``V`` of ``G`` (started from ERA's Ritz block bordered by Krylov vectors of the
+    extra block column, :func:`_bordered_start`); Kung ``U = H V S^-1``.
+    """
+    bsz, n_samp, p_out, q_in = y4.shape
+    siso = p_out == q_in == 1
+    c, rows, n = columns, n_samp - columns, order
+    on_h = [m for m in methods if m in ON_H]
+    cq, m = c * q_in, (c + 1) * q_in
+    g, hs = _side_gram(y4, rows, c + 1, True, scratch)  # hs holds H itself on the GEMM path
+    start = None
+    if "era" in methods:
+        g1 = scratch.get("lead", (bsz, cq, cq))
+        np.copyto(g1, g[:, :cq, :cq])
+        # before g1 is overwritten: the Krylov part of the H subspace's start
+        border = g[:, :cq, c] if siso else g[:, :cq, cq:]
+        kry = _krylov(g1, np.ascontiguousarray(border), KRYLOV) if on_h else None
+        wb, qb, ok = top_eigh(g1, n, overwrite=True)
+        w, qv = wb[:, :n], qb[:, :, :n]
+        bad["era"] = ~ok
+        a = _tmul(qv, g[:, :cq, q_in:] @ qv) / w[:, :, None]
+        poles["era"][:] = eigvals_or_nan(a)
+        sv["era"][:] = _singular_values(w)
+        if on_h:
+            start = _bordered_start(qb, kry, q_in)
+    if not on_h:
+        return
+    w, v = _leading_subspace(g, n, start, on_h, sv, bad)
+    if "mstd" in on_h:
+        b_mat = shift_matrix(v) if siso else block_shift_matrix(v, q_in)
+        poles["mstd"][:] = eigvals_or_nan(b_mat)
+    if "tls-esprit" in on_h:
+        poles["tls-esprit"][:] = eigvals_or_nan(tls_shift(*_edge_products(v)))
+    if "kung" in on_h:
+        h = hs if m <= _STRUCTURED_FROM else hankel(y4[:, :, 0, 0], columns)
+        u = (h @ v) / np.sqrt(w)[:, None, :]  # U = H V S^-1
+        poles["kung"][:] = eigvals_or_nan(shift_matrix(u))
+
+
+def _row_side(y4, columns, order, methods, scratch, poles, sv, bad):
+    """Fill ``poles``, ``sv``, ``bad`` from ``K = Hr Hr^T`` (``(r + 1) p`` square; ``r p < (c + 1) q``).
+
+    ``Hr`` is the block Hankel matrix with ``r + 1`` block rows and ``c`` block columns. ERA:
+    the leading eigenvectors ``P`` of ``H1 H1^T = K[:rp, :rp]``, ``A`` similar to
+    ``P^T (H2 H1^T) P / w`` with ``H2 H1^T = K[p:, :rp]``. Kung: the leading eigenvectors
+    ``U`` of ``H H^T = H1 H1^T + L L^T`` (``L`` the last block column of ``H``; started from
+    ERA's block and Krylov vectors of ``L``, :func:`_updated_start`). MSTD and TLS-ESPRIT: the
+    products of ``S2 = H^T U S^-1`` they need, from ``K`` (:func:`_row_side_products`).
     """
     bsz, n_samp, p_out, q_in = y4.shape
     siso = p_out == q_in == 1
     y2 = y4[:, :, 0, 0] if siso else None
-    c, rows = columns, n_samp - columns
-    methods = tuple(dict.fromkeys(methods))
-    want_era = "era" in methods
+    c, rows, n = columns, n_samp - columns, order
     on_h = [m for m in methods if m in ON_H]
-    poles = {m: np.empty((bsz, order), complex) for m in methods}
-    sv = {m: np.empty((bsz, order)) for m in methods}
-    bad = {m: np.zeros(bsz, dtype=bool) for m in methods}
-    n = order
-
-    def leading(w):
-        return np.sqrt(np.maximum(w, 0.0))
-
-    def gram(length, size, transpose):
-        """The Gram of the smaller side and, on the GEMM path, its Hankel copy."""
-        a, b = (q_in, p_out) if transpose else (p_out, q_in)
-        out = scratch.get("gram", (bsz, size * a, size * a))
-        work = scratch.get("hankel", (bsz, length * b, size * a))
+    rp = rows * p_out
+    k, _ = _side_gram(y4, c, rows + 1, False, scratch)
+    k1 = scratch.get("lead", (bsz, rp, rp))  # batched matmul is slow on views
+    np.copyto(k1, k[:, :rp, :rp])
+    start = kh = kry = hl = None
+    if on_h:
+        # the last (block) column of H: y[i + c], i < r
+        hl = y2[:, c:c + rows] if siso else y4[:, c:c + rows].reshape(bsz, rp, q_in)
+        kh = scratch.get("bordered", (bsz, rp, rp))
         if siso:
-            return hankel_gram(y2, length, size, out, work), work
-        src = np.swapaxes(y4, -1, -2) if transpose else y4
-        return block_hankel_gram(src, length, size, out, work), work
-
-    if (c + 1) * q_in <= rows * p_out:  # column side: G = H^T H
-        cq, m = c * q_in, (c + 1) * q_in
-        g, hs = gram(rows, c + 1, True)  # hs holds H itself on the GEMM path
-        start = None
-        if want_era:
-            g1 = scratch.get("lead", (bsz, cq, cq))
-            np.copyto(g1, g[:, :cq, :cq])
-            # before g1 is overwritten: the Krylov part of the H subspace's start
-            border = g[:, :cq, c] if siso else g[:, :cq, cq:]
-            kry = _krylov(g1, np.ascontiguousarray(border), KRYLOV) if on_h else None
-            wb, qb, ok = top_eigh(g1, n, overwrite=True)
-            w, qv = wb[:, :n], qb[:, :, :n]
-            bad["era"] = ~ok
-            a = _tmul(qv, g[:, :cq, q_in:] @ qv) / w[:, :, None]
-            poles["era"][:] = eigvals_or_nan(a)
-            sv["era"][:] = leading(w)
-            if on_h:
-                start = _bordered_start(qb, kry, q_in)
+            np.multiply(hl[:, :, None], hl[:, None, :], out=kh)
+        else:
+            np.matmul(hl, np.swapaxes(hl, 1, 2), out=kh)
+        kh += k1
+        kry = _krylov(k1, hl, KRYLOV) if "era" in methods else None  # before k1 is overwritten
+    if "era" in methods:
+        wb, pb, ok = top_eigh(k1, n, overwrite=True)
+        w, pv = wb[:, :n], pb[:, :, :n]
+        bad["era"] = ~ok
+        a = _tmul(pv, k[:, p_out:, :rp] @ pv) / w[:, None, :]
+        poles["era"][:] = eigvals_or_nan(a)
+        sv["era"][:] = _singular_values(w)
         if on_h:
-            wb, vb, ok = top_eigh(g, n, start, overwrite=True)
-            w, v = wb[:, :n], vb[:, :, :n]
-            for meth in on_h:
-                bad[meth] = ~ok
-                sv[meth][:] = leading(w)
-            if "mstd" in on_h:
-                b_mat = shift_matrix(v) if siso else block_shift_matrix(v, q_in)
-                poles["mstd"][:] = eigvals_or_nan(b_mat)
-            if "tls-esprit" in on_h:
-                poles["tls-esprit"][:] = eigvals_or_nan(tls_shift(*_edge_products(v)))
-            if "kung" in on_h:
-                h = hs if m <= _STRUCTURED_FROM else hankel(y2, columns)
-                u = (h @ v) / np.sqrt(w)[:, None, :]  # U = H V S^-1
-                poles["kung"][:] = eigvals_or_nan(shift_matrix(u))
-    else:  # row side: K = Hr Hr^T, Hr with r + 1 block rows and c block columns
-        rp = rows * p_out
-        k, _ = gram(c, rows + 1, False)
-        k1 = scratch.get("lead", (bsz, rp, rp))  # batched matmul is slow on views
-        np.copyto(k1, k[:, :rp, :rp])
-        start = kh = kry = hl = None
-        if on_h:
-            # the last (block) column of H: y[i + c], i < r
-            hl = y2[:, c:c + rows] if siso else y4[:, c:c + rows].reshape(bsz, rp, q_in)
-            kh = scratch.get("bordered", (bsz, rp, rp))
-            if siso:
-                np.multiply(hl[:, :, None], hl[:, None, :], out=kh)
-            else:
-                np.matmul(hl, np.swapaxes(hl, 1, 2), out=kh)
-            kh += k1
-            kry = _krylov(k1, hl, KRYLOV) if want_era else None  # before k1 is overwritten
-        if want_era:
-            wb, pb, ok = top_eigh(k1, n, overwrite=True)
-            w, pv = wb[:, :n], pb[:, :, :n]
-            bad["era"] = ~ok
-            a = _tmul(pv, k[:, p_out:, :rp] @ pv) / w[:, None, :]
-            poles["era"][:] = eigvals_or_nan(a)
-            sv["era"][:] = leading(w)
-            if on_h:
-                start = _updated_start(pb, kry)
-        if on_h:
-            wb, ub, ok = top_eigh(kh, n, start, overwrite=True)
-            w, u = wb[:, :n], ub[:, :, :n]
-            for meth in on_h:
-                bad[meth] = ~ok
-                sv[meth][:] = leading(w)
-            if "mstd" in on_h or "tls-esprit" in on_h:
-                g21, gl = _row_side_products(k, hl, u, w, p_out)
-                if "mstd" in on_h:
-                    b_mat = shift_from_products(g21, gl) if siso else \
-                        block_shift_from_products(g21, gl)
-                    poles["mstd"][:] = eigvals_or_nan(b_mat)
-                if "tls-esprit" in on_h:
-                    gf = np.einsum("bi,bij->bj", y2[:, :rows], u) / np.sqrt(w)  # first row of S
-                    poles["tls-esprit"][:] = eigvals_or_nan(tls_shift(g21, gl, gf))
-            if "kung" in on_h:
-                poles["kung"][:] = eigvals_or_nan(shift_matrix(u))
-    _fallback(y2 if siso else y4, columns, order, bad, poles, sv, plain)
-    return {m: PoleEstimate(poles[m], sv[m]) for m in methods}
+            start = _updated_start(pb, kry)
+    if not on_h:
+        return
+    w, u = _leading_subspace(kh, n, start, on_h, sv, bad)
+    if "mstd" in on_h or "tls-esprit" in on_h:
+        g21, gl = _row_side_products(k, hl, u, w, p_out)
+        if "mstd" in on_h:
+            b_mat = shift_from_products(g21, gl) if siso else block_shift_from_products(g21, gl)
+            poles["mstd"][:] = eigvals_or_nan(b_mat)
+        if "tls-esprit" in on_h:
+            gf = np.einsum("bi,bij->bj", y2[:, :rows], u) / np.sqrt(w)  # first row of S
+            poles["tls-esprit"][:] = eigvals_or_nan(tls_shift(g21, gl, gf))
+    if "kung" in on_h:
+        poles["kung"][:] = eigvals_or_nan(shift_matrix(u))
 
 
 @scale_free()
