@@ -52,7 +52,14 @@ def companion(coeffs: np.ndarray) -> np.ndarray:
 
 
 def ls_fit(y2: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Prony's least-squares fit of every row of ``y2`` (shape (B, N)), by Householder QR.
+    """Prony's least-squares fit of every row of ``y2`` by Householder QR.
+
+    Parameters
+    ----------
+    y2 : ndarray, shape (B, N)
+        Records, any units.
+    order : int
+        Model order ``n`` (the regressor's columns).
 
     Returns
     -------
@@ -76,6 +83,22 @@ def ls(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
 
     Returns the roots of ``z^n + a_{n-1} z^{n-1} + ... + a_0`` fitted by least squares over
     ``k = 0 .. N - n - 1``; ``singular_values`` are those of the ``(N - n) x n`` regressor.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+        ``columns`` only has to be valid (the regressor has ``order`` columns).
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all ``order`` of the
+        regressor), in the units of ``y``.
     """
     y2, lead = _flat(y)
     check_columns(y2.shape[-1], columns, order)
@@ -90,6 +113,21 @@ def kung(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
 
     ``U_n`` (``r x n``) spans the observability subspace; ``A = U_n[:-1]^+ U_n[1:]``, whose
     eigenvalues are the poles (computed with the same Sherman–Morrison form as MSTD).
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+        Kung's method needs ``r - 1 >= order``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
     """
     y2, lead = _flat(y)
     check_columns(y2.shape[-1], columns, order, methods=("kung",))
@@ -104,6 +142,20 @@ def tls_esprit(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
 
     With ``[S[:-1], S[1:]] = W D V^T`` and ``V = [[V11, V12], [V21, V22]]`` (``n x n`` blocks),
     the TLS shift operator is ``-V12 V22^{-1}``; its eigenvalues are the poles.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
     """
     y2, lead = _flat(y)
     check_columns(y2.shape[-1], columns, order)
@@ -120,7 +172,20 @@ def tls_esprit(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
 
 
 def antidiagonal_mean(h: np.ndarray, samples: int) -> np.ndarray:
-    """Average a stack of ``r x m`` matrices along anti-diagonals into records of ``r + m - 1``."""
+    """Average a stack of ``r x m`` matrices along anti-diagonals into records.
+
+    Parameters
+    ----------
+    h : ndarray, shape (B, r, m)
+        The matrices.
+    samples : int
+        Record length, ``r + m - 1``.
+
+    Returns
+    -------
+    ndarray, shape (B, samples)
+        Entry ``k`` the mean of ``h[:, i, j]`` over ``i + j = k``.
+    """
     b, r, m = h.shape
     out = np.zeros((b, samples))
     for j in range(m):
@@ -142,6 +207,20 @@ def lowrank_antidiagonal_mean(left: np.ndarray, right: np.ndarray, samples: int)
     taken by real FFTs of length ``r + m - 1`` (no ``r x m`` product is formed; rounding
     about ``1e-16`` of the largest entry). Each record is transformed on its own, so its result
     never depends on the others in the batch.
+
+    Parameters
+    ----------
+    left : ndarray, shape (B, r, n)
+        Left factor.
+    right : ndarray, shape (B, m, n)
+        Right factor.
+    samples : int
+        Record length, ``r + m - 1``.
+
+    Returns
+    -------
+    ndarray, shape (B, samples)
+        The anti-diagonal means of ``left @ right^T``.
     """
     r = left.shape[1]
     spectrum = np.einsum("bkl,bkl->bk", np.fft.rfft(left, samples, axis=1),
@@ -152,9 +231,19 @@ def lowrank_antidiagonal_mean(left: np.ndarray, right: np.ndarray, samples: int)
 def cadzow(y: np.ndarray, columns: int, order: int) -> tuple[np.ndarray, np.ndarray]:
     """Cadzow denoising of each record: the rank-``order`` structured Hankel approximation.
 
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
     Returns
     -------
     records : ndarray, shape (B, N)
+        The denoised records, ``B`` the product of the batch axes, in the units of ``y``.
     iterations : ndarray of int, shape (B,)
         Iterations each record took (``CADZOW_MAX`` where the stopping rule was not met).
     """
@@ -178,7 +267,23 @@ def cadzow(y: np.ndarray, columns: int, order: int) -> tuple[np.ndarray, np.ndar
 
 @scale_free()
 def mstd_iter(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """MSTD on the Cadzow-denoised record (see :func:`cadzow` for the stopping rule)."""
+    """MSTD on the Cadzow-denoised record (see :func:`cadzow` for the stopping rule).
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of the denoised record's
+        ``H``), in the units of ``y``.
+    """
     y2, lead = _flat(y)
     check_columns(y2.shape[-1], columns, order)
     den, _ = cadzow(y2, columns, order)

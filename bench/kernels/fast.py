@@ -1,12 +1,17 @@
-"""Fast, exact leading subspaces for the whole estimator family: one structured Gram matrix,
-Chebyshev-filtered subspace iteration with a convergence test, and the plain SVD as the fallback.
+"""Exact leading subspaces for the whole estimator family, from one structured Gram matrix.
 
-Why it is fast
---------------
-Only the ``order`` leading singular directions are needed, and they are separated from the noise by
-a wide gap. Every SVD-based estimator is written in terms of one Gram matrix of the *smaller* side
-of its Hankel matrix (one batched GEMM for the sizes of the study; for a scalar record from the
-Hankel structure in O(N * m) instead of O(r * c * m) beyond m = 400, see :func:`hankel_gram`):
+Every SVD-based estimator of the family needs only the ``order`` leading singular directions of
+its Hankel matrix, which the noise leaves separated from the rest by a wide gap. This module takes
+them from the Gram matrix of the *smaller* side of the Hankel matrix by Chebyshev-filtered
+subspace iteration with a convergence test, and falls back to the plain SVD where the test is not
+met. The poles agree with the plain full-SVD computation to the test's accuracy (see
+"Accuracy" below); they are not the same bits.
+
+One Gram serves several estimators
+----------------------------------
+The Gram of the smaller side is one batched GEMM for the sizes of the study, or, for a scalar
+record beyond ``m = _STRUCTURED_FROM``, sums along the Hankel structure in O(N * m) instead of
+O(r * c * m) (:func:`hankel_gram`):
 
 * column side (``c + 1 <= r``): ``G = H^T H``, ``(c+1) x (c+1)``. ERA needs the leading eigenvectors
   ``Q`` of ``H1^T H1 = G[:c, :c]`` and ``H1^T H2 = G[:c, 1:]``; MSTD and TLS-ESPRIT the leading
@@ -19,20 +24,17 @@ Hankel structure in O(N * m) instead of O(r * c * m) beyond m = 400, see :func:`
 * block Hankel (``p`` outputs, ``q`` inputs, :func:`era_mstd_mimo`): the same with ``p x q`` blocks
   (:func:`block_hankel_gram`): shifts by one block column / block row, ``h_l`` the last block column.
 
-MSTD, Kung and TLS-ESPRIT share one leading subspace of ``H``, ERA's a second; the second starts from
-the first's Ritz block plus Krylov vectors of the extra column. TLS-ESPRIT's small ``(c x 2n)`` SVD is
-replaced by the eigenvectors of its ``2n x 2n`` Gram (:func:`tls_shift`). LS needs no SVD: its poles
-come from the Householder QR of its regressor as on the plain path, its singular values from the
-``n x n`` factor ``R`` (:func:`ls_fast`).
+MSTD, Kung and TLS-ESPRIT share one leading subspace of ``H``; ERA's (of ``H1``) is computed first
+when it is asked for, and that of ``H`` starts from its Ritz block plus ``KRYLOV`` Krylov vectors of
+the extra column (row side: of the last column ``h_l``). TLS-ESPRIT's small
+``(c x 2n)`` SVD is replaced by the eigenvectors of its ``2n x 2n`` Gram (:func:`tls_shift`). LS
+needs no SVD: its poles come from the Householder QR of its regressor as on the plain path, its
+singular values from the ``n x n`` factor ``R`` (:func:`ls_fast`).
 
 Poles from any orthonormal basis ``X`` of a leading subspace: ERA's ``A`` is similar to
 ``(X^T G1 X)^-1 X^T M X`` (``G1``, ``M`` the blocks above), and the shift operators of MSTD, Kung
 and TLS-ESPRIT change by a similarity under a change of basis, so the poles are those of the plain
 full-SVD computation.
-
-Each leading subspace comes from Chebyshev-filtered subspace iteration (degree ``DEGREE`` per step,
-bounded below the wanted spectrum by the Ritz values of the last Rayleigh–Ritz step,
-:func:`filter_bound`); a cold start takes two filter steps before its first test, a warm start one.
 
 Cadzow's iterations (:func:`cadzow_fast`, then MSTD: :func:`mstd_iter_fast`) each need the rank-n
 projection of the current record's Hankel matrix, ``(H V) V^T`` or ``U (H^T U)^T``, averaged along
@@ -45,34 +47,61 @@ at ``FLOOR`` times the n-th Ritz value. The stopping rule is :func:`bench.kernel
 
 Signals go in blocks of ``BLOCK``, and the large arrays of a block are reused by the next.
 
-What is guaranteed
-------------------
-Each matrix iterates until the Ritz residuals of its ``order`` leading pairs satisfy
-``max_j ||G x_j - theta_j x_j|| <= max(tol * gap, ROUNDING * theta_1)`` with
-``gap = theta_n - theta_{n+1}``, ``tol = 1e-13`` and ``ROUNDING = 64 eps`` (the residual that
-rounding leaves a backward-stable dense eigensolver; measured 2 to 5 eps), which bounds the sine
-of the angle to the exact subspace by about ``max(tol, ROUNDING * theta_1 / gap)`` (Davis–Kahan,
-with the Ritz gap as the gap estimate). The second term matters only when the gap is below
-``ROUNDING / tol`` (1.4e-1) of ``theta_1``, as for a heavily damped mode beside a light one; a
-matrix whose bound would exceed ``ANGLE = 1e-10`` is not accepted. A matrix that has not met the
-test after ``max_steps`` filter steps, whose bound cannot meet ``ANGLE`` (after two steps, which
-may still widen its Ritz gap), or whose n-th Ritz value is below ``RANK_TOL`` of the first
-(numerically rank-deficient data) is recomputed by the plain SVD: the whole estimate (ERA, MSTD,
-Kung, TLS-ESPRIT, MIMO), or that Cadzow iteration.
-Every matrix is iterated on its own (its work never depends on the other matrices in the batch), so
-results do not depend on batch or chunk size, bit for bit. The test suite checks every estimate of
-every estimator against one plain ``numpy.linalg.svd`` per realisation to 1e-9 in frequency and
-damping, with identical failures, on the full Fig. 1 grid at 10, 5, 20 and 0 dB, on the MIMO
-grid, and at every column count of a short record with a heavily damped mode.
+Accuracy
+--------
+A matrix is accepted when the Ritz residuals of its ``n = order`` leading pairs satisfy
+
+    ``max_j ||G x_j - theta_j x_j|| <= max(TOL * gap, ROUNDING * theta_1)``,
+    ``gap = theta_n - theta_{n+1}``, and ``ROUNDING * theta_1 <= ANGLE * gap``,
+
+with ``TOL = 1e-13``. ``ROUNDING * theta_1`` (``ROUNDING = 64 eps``) is the residual that rounding
+leaves a backward-stable dense eigensolver (measured: 2 to 5 eps); below it no iteration can go.
+By the Davis–Kahan sin-theta theorem the residual over the gap between the Ritz values and the
+unwanted *exact* eigenvalues bounds the sine of the angle to the exact subspace. The test divides
+by the *Ritz* gap instead, which is an estimate of that gap (the exact unwanted eigenvalues are
+not known), so ``max(TOL, ROUNDING * theta_1 / gap)`` is an estimate of the angle, not a bound.
+The second term matters only where the gap is below ``ROUNDING / TOL`` (1.4e-1) of ``theta_1``, as
+for a heavily damped mode beside a light one: there the rounding-level residual is accepted as long
+as the estimate stays within ``ANGLE = 1e-10``, i.e. for a gap of at least ``ROUNDING / ANGLE``
+(1.4e-4) of ``theta_1``. A matrix with a smaller gap at its third test or later (its first filter steps
+may still widen the gap), one that has not met the test after ``MAX_STEPS`` filter steps, and one whose
+n-th Ritz value is not above ``RANK_TOL`` times the first (numerically rank-deficient data) is
+recomputed by the plain SVD: the whole estimate (ERA, MSTD, Kung, TLS-ESPRIT, MIMO), or that
+Cadzow iteration.
+
+What holds is tested, not proved: the test suite checks every estimate of every estimator against
+one plain ``numpy.linalg.svd`` per realisation to 1e-9 in frequency and damping, with identical
+failures, on the full Fig. 1 grid at 10, 5, 20 and 0 dB, on the MIMO grid, and at every column
+count of a short record with a heavily damped mode (``tests/test_fast.py``; the largest difference
+seen is below 1e-11). Every matrix is iterated on its own (its work never depends on the other
+matrices in the batch), so results do not depend on batch or chunk size, bit for bit.
 
 Notes
 -----
+The leading subspace of each symmetric positive semi-definite ``G`` (:func:`top_eigh`), with
+``p = n + EXTRA`` vectors, ``T_k`` the Chebyshev polynomial of degree ``k = DEGREE``::
+
+    X = G B               cold: B a fixed block (_start_block); warm: a nearby problem's Ritz block
+    loop:  X, theta = Rayleigh-Ritz of G on span(X)   (QR, eigh of X^T G X, descending)
+           accept if the test above holds; give up (fall back) as described there
+           u = max(theta_{n+1}, FLOOR * theta_n)      (filter_bound)
+           X = T_k(2 G / u - I) X                      (grows directions above u, damps [0, u])
+
+A cold start is tested once on ``G B`` (a single power step from the fixed block); where that
+fails, its first filter step applies the filter twice, re-orthonormalised between, before the next
+test (a cold start on the Fig. 1 grid never met the test after one filter). A warm start is
+tested at once, or, given the bound of the nearby problem (``upper``, as in Cadzow's iterations),
+after one filter. The ERA subspace starts cold; the subspace of ``H`` starts from ERA's Ritz block
+when ERA is asked for too (:func:`_bordered_start`, :func:`_updated_start`), else cold.
+
 One subspace iteration serves several estimators: Kung's method (shift invariance of the left
 singular subspace, Kung 1978), TLS-ESPRIT (total least squares on the shift equation of the right
 subspace, Roy & Kailath 1989) and MSTD share the leading subspace of ``H``. Cadzow's alternating
 projections (Cadzow 1988) repeat the rank-n projection on slowly changing matrices, which is what
-warm-started subspace iteration exploits. The filtered iteration follows Zhou & Saad (2007) and
-Zhou, Saad, Tiago & Chelikowsky (2006).
+warm-started subspace iteration exploits. Subspace iteration with Rayleigh–Ritz steps for
+symmetric matrices is Rutishauser's (1970); the Chebyshev filter with the bound taken from the
+Ritz values follows Zhou, Saad, Tiago & Chelikowsky (2006) and Zhou & Saad (2007); the angle
+estimate is that of Davis & Kahan (1970).
 
 References
 ----------
@@ -85,6 +114,12 @@ techniques", IEEE Trans. Acoustics, Speech, and Signal Processing 37(7), 1989, p
 
 J. A. Cadzow, "Signal enhancement - a composite property mapping algorithm", IEEE Trans.
 Acoustics, Speech, and Signal Processing 36(1), 1988, pp. 49-62.
+
+H. Rutishauser, "Simultaneous iteration method for symmetric matrices", Numer. Math. 16, 1970,
+pp. 205-223.
+
+C. Davis and W. M. Kahan, "The rotation of eigenvectors by a perturbation. III", SIAM J. Numer.
+Anal. 7(1), 1970, pp. 1-46.
 
 Y. Zhou and Y. Saad, "A Chebyshev-Davidson algorithm for large symmetric eigenproblems", SIAM J.
 Matrix Anal. Appl. 29(3), 2007, pp. 954-971.
@@ -105,19 +140,42 @@ from .mimo import block_shift_from_products, block_shift_matrix, era_mimo, mstd_
 from .mstd import mstd, shift_from_products, shift_matrix
 from .subspace import PoleEstimate, eigvals_or_nan, per_matrix_or_nan, scale_free
 
+#: Ritz residual, relative to the Ritz gap, that the convergence test asks for: an angle estimate
+#: of 1e-13, four orders inside the 1e-9 the tests demand, and near rounding for a wide gap.
 TOL = 1e-13
+#: Filter steps before a matrix goes to the plain SVD. A cap, not a budget: a block of the Fig. 1
+#: grid takes one to ten Rayleigh-Ritz steps; only a matrix whose Ritz gap does not open gets here.
 MAX_STEPS = 60
-DEGREE = 4  # per filter step: keeps the filtered block well conditioned (spread ~1e3)
+#: Chebyshev degree per filter step: keeps the filtered block well conditioned (spread ~1e3
+#: between its columns before the QR), so that no wanted direction is lost to rounding.
+DEGREE = 4
+#: Guard vectors: the block carries n + EXTRA vectors, so that the (n + 1)-th Ritz value (the gap
+#: estimate and the filter bound) exists and the n-th pair converges at the rate set by the
+#: eigenvalues below the block rather than by the (n + 1)-th one.
 EXTRA = 2
-FLOOR = 2.0**-20  # least filter bound relative to the n-th Ritz value (see filter_bound)
-RANK_TOL = 2.0**-40  # n-th over first Ritz value below which a Gram is taken as rank-deficient
-ROUNDING = 64 * np.finfo(float).eps  # Ritz residual, relative to the first Ritz value, that
-#            rounding allows a backward-stable dense eigensolver (measured: 2-5 eps)
-ANGLE = 1e-10  # least accuracy accepted (bound on the sine of the subspace angle)
-KRYLOV = 3  # Krylov vectors added to a warm start for the one-column-larger problem
-BLOCK = 32  # signals per block: numpy's per-call cost on small stacks against the cache; with
-#            the arrays reused across blocks, measured best of 8, 16, 24, 32, 48, 64, 128
-_STRUCTURED_FROM = 400  # Gram size above which the O(N m) structured sums win over GEMM
+#: Least filter bound relative to the n-th Ritz value (see :func:`filter_bound`): a factor
+#: T_4(2^21 - 1) ~ 2^87 per step between the wanted spectrum and one at rounding level.
+FLOOR = 2.0**-20
+#: n-th over first Ritz value at or below which a Gram is taken as numerically rank-deficient (a
+#: singular-value ratio of 2^-20 ~ 1e-6): fewer than n directions stand above rounding to iterate
+#: on, and the plain SVD decides.
+RANK_TOL = 2.0**-40
+#: Ritz residual, relative to the first Ritz value, that rounding leaves a backward-stable dense
+#: eigensolver (measured: 2 to 5 eps): the least residual the test can ask for.
+ROUNDING = 64 * np.finfo(float).eps
+#: Least accuracy accepted: the largest angle estimate (sine of the subspace angle) with which a
+#: subspace is still accepted, an order inside the 1e-9 the tests demand.
+ANGLE = 1e-10
+#: Krylov vectors of the extra column added to ERA's Ritz block to start the subspace of ``H``:
+#: each multiplies the start's error by about the noise over the signal eigenvalue, at the cost
+#: of one product per column of the border and one more vector in every later step.
+KRYLOV = 3
+#: Signals per block: numpy's per-call cost on small stacks against the cache; with the arrays
+#: reused across blocks, measured best of 8, 16, 24, 32, 48, 64, 128.
+BLOCK = 32
+#: Gram size above which the O(N m) structured sums of :func:`hankel_gram` win over a GEMM of
+#: the Hankel copy (O(r m^2) and its copy of r m floats).
+_STRUCTURED_FROM = 400
 
 
 def hankel_gram(y: np.ndarray, length: int, size: int, out: np.ndarray | None = None,
@@ -133,18 +191,23 @@ def hankel_gram(y: np.ndarray, length: int, size: int, out: np.ndarray | None = 
     Parameters
     ----------
     y : ndarray, shape (B, N)
-    length, size : int
-        ``length + size - 1 <= N``.
+        Records, in any units.
+    length : int
+        Columns of ``Hs`` (the length of each summed product).
+    size : int
+        Rows of ``Hs``, the Gram's size; ``length + size - 1 <= N``.
     out : ndarray, shape (B, size, size), optional
         Where to write the result.
     work : ndarray, shape (B, length, size), optional
         Room for the Hankel copies of the small-size path (so that a caller running many
-        blocks allocates it once).
+        blocks allocates it once); left holding ``Hs^T`` there, untouched on the structured
+        path (``size > _STRUCTURED_FROM``).
 
     Returns
     -------
     ndarray, shape (B, size, size)
-        Symmetric up to rounding (each entry is one BLAS dot product).
+        In the units of ``y`` squared; symmetric up to rounding (each entry is one BLAS dot
+        product, or one difference of running sums).
     """
     b, n = y.shape
     if length + size - 1 > n:
@@ -177,7 +240,14 @@ def hankel_gram(y: np.ndarray, length: int, size: int, out: np.ndarray | None = 
 
 
 def _start_block(m: int, p: int) -> np.ndarray:
-    """A fixed, deterministic, well-spread m x p block (no random numbers)."""
+    """A fixed, deterministic, well-spread ``m x p`` block (no random numbers).
+
+    ``sin(1 + i j alpha)`` with ``alpha`` the reciprocal of the plastic number (the real root
+    of ``x^3 = x + 1``, the multiplier of the R2 low-discrepancy sequence): the phases never
+    repeat, so the columns are linearly independent and, for generic data, not orthogonal to a
+    wanted eigenvector (which would stall the iteration in that direction; the convergence test
+    and the fallback cover that case regardless).
+    """
     i = np.arange(1, m + 1)[:, None]
     j = np.arange(1, p + 1)[None, :]
     return np.sin(1.0 + i * j * 0.7548776662466927)
@@ -189,6 +259,7 @@ def _tmul(a, b):
 
 
 def _rayleigh_ritz(g, x):
+    """Ritz values (descending), Ritz vectors and ``G`` times them, of ``g`` on ``span(x)``."""
     q = np.ascontiguousarray(np.linalg.qr(x)[0])
     gq = g @ q
     t = _tmul(q, gq)
@@ -221,14 +292,30 @@ def _chebyshev(g, x, degree, upper):
 
 
 def filter_bound(w: np.ndarray, n: int) -> np.ndarray:
-    """The Chebyshev filter's upper bound from descending Ritz values ``w`` (B, p), per matrix.
+    """The Chebyshev filter's upper bound from descending Ritz values, per matrix.
 
     The ``(n + 1)``-th Ritz value, but at least ``FLOOR`` times the ``n``-th: a numerically
     rank-``n`` matrix (a record that is almost exactly a sum of ``n / 2`` damped sinusoids, as
     Cadzow's iterates become) has its unwanted spectrum at rounding level, possibly below zero,
     and the floor still separates it from the wanted one by a factor of about ``2^87`` per
-    filter step. Zero where the ``n``-th Ritz value is not above ``RANK_TOL`` times the first
-    (numerically rank-deficient data: nothing to filter, the caller's fallback decides).
+    filter step. A block of only ``n`` vectors (``p = n``: the matrix is ``n x n``, all of it
+    wanted, and the Rayleigh–Ritz step is already exact) has no ``(n + 1)``-th value; half the
+    ``n``-th is then a positive bound below the whole spectrum, so that a filter step keeps
+    the block's span (any value in ``(0, theta_n)`` would do). Zero where the ``n``-th Ritz value
+    is not above ``RANK_TOL`` times the first (numerically rank-deficient data: nothing to
+    filter, the caller's fallback decides).
+
+    Parameters
+    ----------
+    w : ndarray, shape (B, p)
+        Ritz values of each matrix, descending (in the Gram's units).
+    n : int
+        Number of wanted eigenpairs, ``n <= p``.
+
+    Returns
+    -------
+    ndarray, shape (B,)
+        The bound, in the units of ``w``.
     """
     lead = w[:, n - 1]
     upper = np.maximum(w[:, n], FLOOR * lead) if w.shape[1] > n else 0.5 * lead
@@ -241,14 +328,28 @@ def top_eigh(g: np.ndarray, n: int, start: np.ndarray | None = None, *, tol: flo
              overwrite: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Leading ``n`` eigenpairs of each symmetric positive semi-definite matrix in a stack.
 
+    Chebyshev-filtered subspace iteration with the convergence test and the starts described
+    in the module docstring ("Accuracy", "Notes"); each matrix is iterated on its own until it
+    is accepted or given up.
+
     Parameters
     ----------
     g : ndarray, shape (B, m, m)
+        The matrices (a Gram: symmetric positive semi-definite up to rounding), any units.
     n : int
         Eigenpairs wanted; the iteration carries ``n + extra`` vectors (at most ``m``).
     start : ndarray, shape (B, m, k), optional
-        Starting block; default ``g`` times a fixed block. A wider block (k > n + extra) is
-        reduced by one Rayleigh–Ritz step to its ``n + extra`` leading Ritz vectors.
+        Starting block; default (a cold start) ``g`` times a fixed block. A narrower block
+        (``k < n + extra``) is completed by ``g`` times fixed columns; a wider one is reduced by
+        the first Rayleigh–Ritz step to its ``n + extra`` leading Ritz vectors.
+    tol : float
+        Ritz residual asked for, relative to the Ritz gap (:data:`TOL`).
+    max_steps : int
+        Filter steps before a matrix is given up (:data:`MAX_STEPS`).
+    degree : int
+        Chebyshev degree per filter step (:data:`DEGREE`).
+    extra : int
+        Guard vectors carried beyond ``n`` (:data:`EXTRA`).
     upper : ndarray, shape (B,), optional
         With ``start``: a filter bound known from a nearby problem (:func:`filter_bound` of
         its Ritz values), so that the start is filtered once before the first Rayleigh–Ritz
@@ -343,7 +444,7 @@ def _compact(g, keep):
 
 
 class _Scratch:
-    """Arrays reused by the blocks of one call.
+    """Arrays reused by the blocks of one call, by name.
 
     The large per-block arrays (Gram matrices, Hankel copies: up to 2.6 MiB each for a block of
     32 signals) would otherwise be fresh allocations each block, which glibc serves from newly
@@ -354,6 +455,7 @@ class _Scratch:
         self._arrays: dict[str, np.ndarray] = {}
 
     def get(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        """An uninitialised array of ``shape``: a view of the buffer ``name``, grown as needed."""
         size = int(np.prod(shape))
         flat = self._arrays.get(name)
         if flat is None or flat.size < size:
@@ -423,10 +525,10 @@ def _row_side_products(k, hl, u, w, outputs=1):
 
 
 def tls_shift(g21: np.ndarray, gl: np.ndarray, gf: np.ndarray) -> np.ndarray:
-    """TLS-ESPRIT's shift operator from products of an orthonormal ``S`` ((m x n), columns
-    spanning the signal subspace), without forming ``[S[:-1], S[1:]]``.
+    """TLS-ESPRIT's shift operator from products of an orthonormal signal-subspace basis.
 
-    With ``G1 = S[:-1]``, ``G2 = S[1:]``, the Gram of the pair is
+    ``S`` (``m x n``) has orthonormal columns spanning the signal subspace; the operator comes
+    without forming ``[S[:-1], S[1:]]``. With ``G1 = S[:-1]``, ``G2 = S[1:]``, the Gram of the pair is
     ``[[I - g_l g_l^T, (G2^T G1)^T], [G2^T G1, I - g_f g_f^T]]`` (``g_l``, ``g_f``: the last and
     first rows of ``S``); its eigenvectors ``W`` of the ``n`` smallest eigenvalues span the
     pair's ``n`` trailing right singular vectors (the minor subspace is set apart from the
@@ -437,7 +539,10 @@ def tls_shift(g21: np.ndarray, gl: np.ndarray, gf: np.ndarray) -> np.ndarray:
     ----------
     g21 : ndarray, shape (B, n, n)
         ``G2^T G1``.
-    gl, gf : ndarray, shape (B, n)
+    gl : ndarray, shape (B, n)
+        The last row of ``S``.
+    gf : ndarray, shape (B, n)
+        The first row of ``S``.
 
     Returns
     -------
@@ -466,10 +571,10 @@ def _edge_products(s2):
 
 def block_hankel_gram(y: np.ndarray, length: int, size: int, out: np.ndarray | None = None,
                       work: np.ndarray | None = None) -> np.ndarray:
-    """The Gram matrix ``Hs Hs^T`` of the block Hankel matrix ``Hs`` with block ``(i, t) =
-    y[:, i + t]`` (``a x b``), ``size`` block rows and ``length`` block columns.
+    """The Gram matrix ``Hs Hs^T`` of a block Hankel matrix ``Hs``.
 
-    :func:`hankel_gram` for blocks: one batched BLAS product of a strided copy (``Hs^T``, which
+    ``Hs`` has ``size`` block rows and ``length`` block columns, block ``(i, t) = y[:, i + t]``
+    (``a x b``). :func:`hankel_gram` for blocks: one batched BLAS product of a strided copy (``Hs^T``, which
     is left in ``work``). For ``y`` of shape (B, N, p, q) and a block Hankel ``H`` with ``r``
     block rows and ``c + 1`` block columns (:func:`bench.kernels.block_hankel`), ``H^T H`` is
     ``block_hankel_gram(swapaxes(y, -1, -2), r, c + 1)`` (``work`` then holds ``H``) and
@@ -478,14 +583,20 @@ def block_hankel_gram(y: np.ndarray, length: int, size: int, out: np.ndarray | N
     Parameters
     ----------
     y : ndarray, shape (B, N, a, b)
-    length, size : int
-        ``length + size - 1 <= N``.
+        Records of ``a x b`` blocks, in any units.
+    length : int
+        Block columns of ``Hs``.
+    size : int
+        Block rows of ``Hs``; ``length + size - 1 <= N``.
     out : ndarray, shape (B, size a, size a), optional
+        Where to write the result.
     work : ndarray, shape (B, length b, size a), optional
+        Room for the copy ``Hs^T`` (left holding it).
 
     Returns
     -------
     ndarray, shape (B, size a, size a)
+        In the units of ``y`` squared.
     """
     bsz, n, a, b = y.shape
     if length + size - 1 > n:
@@ -506,10 +617,12 @@ SHARED = ("era",) + ON_H
 
 
 def _plain_siso():
+    """The plain kernels that recompute a scalar record failing its test."""
     return {"era": era, "mstd": mstd, "kung": kung, "tls-esprit": tls_esprit}
 
 
 def _plain_mimo():
+    """The plain kernels that recompute a block record failing its test."""
     return {"era": era_mimo, "mstd": mstd_mimo}
 
 
@@ -522,8 +635,10 @@ def _fallback(y, columns, order, bad, poles, sv, plain):
 
 
 def _by_blocks(y, columns, order, methods, plain, sample_axes):
-    """Run :func:`_gram_block` over blocks of ``BLOCK`` signals (the last ``sample_axes`` axes
-    of ``y`` are one signal) and put the results back in the leading shape of ``y``."""
+    """Run :func:`_gram_block` over blocks of ``BLOCK`` signals, results in ``y``'s batch shape.
+
+    The last ``sample_axes`` axes of ``y`` are one signal.
+    """
     lead = y.shape[:y.ndim - sample_axes]
     flat = y.reshape((-1,) + y.shape[y.ndim - sample_axes:])
     y4 = flat.reshape(flat.shape + (1, 1)) if sample_axes == 1 else flat
@@ -549,18 +664,26 @@ def era_mstd(y: np.ndarray, columns: int, order: int,
     too (so the method set may change their last digits, within the same test). Signals are
     processed in blocks of ``BLOCK`` so that the working set stays in cache.
 
+    Unlike the other kernels this returns a dict of estimates, one per method: the methods are
+    computed together, from one Gram and one shared subspace, so asking for them one at a time
+    would form the Gram and iterate once per method (and lose ERA's start for the others).
+
     Parameters
     ----------
     y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
     columns : int
-        Column count ``c`` of ERA's ``H1``.
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows).
     order : int
+        Model order ``n``.
     methods : tuple of {"era", "mstd", "kung", "tls-esprit"}
+        The estimators to compute (a repeated name counts once).
 
     Returns
     -------
     dict
-        Method name -> :class:`PoleEstimate` with leading batch shape of ``y``.
+        Method name -> :class:`PoleEstimate` with the leading batch shape of ``y``;
+        ``singular_values`` in the units of ``y``.
     """
     unknown = set(methods) - set(SHARED)
     if unknown:
@@ -573,20 +696,24 @@ def era_mstd(y: np.ndarray, columns: int, order: int,
 @scale_free(3)
 def era_mstd_mimo(y: np.ndarray, columns: int, order: int,
                   methods: tuple[str, ...] = ("era", "mstd")) -> dict[str, PoleEstimate]:
-    """Block-Hankel ERA and/or MSTD poles (:func:`bench.kernels.era_mimo`,
-    :func:`bench.kernels.mstd_mimo`) of every record, sharing one block Gram matrix.
+    """Block-Hankel ERA and/or MSTD poles of every record, sharing one block Gram matrix.
 
-    The algorithm of :func:`era_mstd` with ``p x q`` blocks: the Gram of the smaller side of the
+    The poles of :func:`bench.kernels.era_mimo` and :func:`bench.kernels.mstd_mimo` by the
+    algorithm of :func:`era_mstd` with ``p x q`` blocks: the Gram of the smaller side of the
     ``(r p) x ((c + 1) q)`` block Hankel matrix, ERA's shifts by one block column, MSTD's
-    leading subspace warm-started from ERA's, the plain SVD as the fallback.
+    leading subspace warm-started from ERA's, the plain SVD as the fallback. A dict, as from
+    :func:`era_mstd`, because both methods come from one Gram.
 
     Parameters
     ----------
     y : ndarray, shape (..., N, p, q)
+        Impulse-response matrices (``p`` outputs, ``q`` inputs), any units; sample 0 first.
     columns : int
         Block columns ``c`` of ERA's ``H1``.
     order : int
+        Model order ``n``.
     methods : tuple of {"era", "mstd"}
+        The estimators to compute.
 
     Returns
     -------
@@ -780,6 +907,22 @@ def ls_fast(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     The poles are those of :func:`bench.kernels.ls` (the same Householder QR, bit for bit);
     the singular values of the ``(N - n) x n`` regressor ``A = Q R`` are those of the
     ``n x n`` factor ``R``, so no SVD of ``A`` is taken.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+        ``columns`` only has to be valid (the regressor has ``order`` columns).
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (the regressor's ``order``), in
+        the units of ``y``.
     """
     y = np.asarray(y, dtype=float)
     lead, n_samp = y.shape[:-1], y.shape[-1]
@@ -799,10 +942,21 @@ def cadzow_fast(y: np.ndarray, columns: int, order: int) -> tuple[np.ndarray, np
     not meet the convergence test takes that iteration by the plain SVD. The stopping rule is
     :func:`bench.kernels.cadzow`'s.
 
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
     Returns
     -------
     records : ndarray, shape (B, N)
+        The denoised records, ``B`` the product of the batch axes, in the units of ``y``.
     iterations : ndarray of int, shape (B,)
+        Iterations each record took (``CADZOW_MAX`` where the stopping rule was not met).
     """
     y2 = np.array(y, dtype=float).reshape(-1, np.shape(y)[-1])
     scratch = _Scratch()
@@ -812,6 +966,7 @@ def cadzow_fast(y: np.ndarray, columns: int, order: int) -> tuple[np.ndarray, np
 
 
 def _cadzow_block(y2, columns, order, scratch):
+    """Cadzow's iterations on one block of records ``y2`` (B, N): records and iterations."""
     bsz, n_samp = y2.shape
     rows, n = n_samp - columns, order
     col_side = columns + 1 <= rows
@@ -857,7 +1012,23 @@ def _cadzow_block(y2, columns, order, scratch):
 
 @scale_free()
 def mstd_iter_fast(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """:func:`bench.kernels.mstd_iter` by :func:`cadzow_fast`, then MSTD by :func:`era_mstd`."""
+    """:func:`bench.kernels.mstd_iter` by :func:`cadzow_fast`, then MSTD by :func:`era_mstd`.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (the ``order`` leading ones of
+        the denoised ``H``), in the units of ``y``.
+    """
     y = np.asarray(y, dtype=float)
     lead, n_samp = y.shape[:-1], y.shape[-1]
     check_columns(n_samp, columns, order)

@@ -26,8 +26,9 @@ _FEWER_COLUMNS = {"kung": 1}
 
 def column_range(samples: int, order: int, outputs: int = 1, inputs: int = 1,
                  methods: tuple[str, ...] = ()) -> tuple[int, int]:
-    """The column counts ``c`` (inclusive bounds) that leave ``H1`` at least ``order`` rows and
-    columns: ``(N - c) p >= order`` and ``c q >= order``, with at least one block row and column;
+    """The column counts ``c`` (inclusive bounds) that leave ``H1`` at least ``order`` rows and columns.
+
+    The rule: ``(N - c) p >= order`` and ``c q >= order``, with at least one block row and column;
     Kung's method (among ``methods``) needs one row more, ``N - c - 1 >= order``.
 
     Parameters
@@ -77,7 +78,10 @@ def check_columns(samples: int, columns: int, order: int, outputs: int = 1,
 
 def column_rule(samples: int, columns: int, order: int, outputs: int = 1, inputs: int = 1,
                 methods: tuple[str, ...] = ()) -> str:
-    """Why ``columns`` is not valid (see :func:`column_range`), as the end of a message."""
+    """Why ``columns`` is not valid (see :func:`column_range`), as the end of a message.
+
+    The parameters are those of :func:`check_columns`.
+    """
     lo, hi = column_range(samples, order, outputs, inputs, methods)
     rows = samples - columns
     shape = f"{rows * outputs} x {columns * inputs}"
@@ -112,5 +116,11 @@ def hankel(y: np.ndarray, columns: int) -> np.ndarray:
 
 
 def split_shifted(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return ``(H1, H2)``: ``H`` without its last column and without its first column."""
+    """``(H1, H2)``: ``H`` without its last column and without its first column (views).
+
+    Parameters
+    ----------
+    h : ndarray, shape (..., r, c + 1)
+        A data Hankel matrix (:func:`hankel`).
+    """
     return h[..., :, :-1], h[..., :, 1:]

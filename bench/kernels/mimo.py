@@ -18,7 +18,20 @@ from .subspace import PoleEstimate, eigvals_or_nan, leading_svd, per_matrix_or_n
 
 
 def block_hankel(y: np.ndarray, columns: int) -> np.ndarray:
-    """``H`` of shape (..., r p, (c + 1) q) with block (i, j) = ``y[..., i + j, :, :]``."""
+    """The block Hankel matrix ``H``, block ``(i, j) = y[..., i + j, :, :]``.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N, p, q)
+        Impulse-response matrices (``p`` outputs, ``q`` inputs), any units; sample 0 first.
+    columns : int
+        Block columns ``c`` of ERA's ``H1`` (``r = N - c`` block rows).
+
+    Returns
+    -------
+    ndarray, shape (..., r p, (c + 1) q)
+        A copy, in the units of ``y``.
+    """
     y = np.asarray(y, dtype=float)
     n, p, q = y.shape[-3:]
     win = sliding_window_view(y, columns + 1, axis=-3)  # (..., r, p, q, c + 1)
@@ -33,6 +46,18 @@ def block_shift_matrix(s2: np.ndarray, inputs: int) -> np.ndarray:
 
     ``G1^T G1 = I - g^T g`` with ``g`` the last ``inputs`` rows, inverted by Woodbury:
     ``B = G2^T G1 (I + g^T (I_q - g g^T)^{-1} g)``; for q = 1 this is the Note's Eq. (18).
+
+    Parameters
+    ----------
+    s2 : ndarray, shape (..., (c + 1) q, n)
+        Orthonormal columns spanning the right signal subspace of the block Hankel ``H``.
+    inputs : int
+        Inputs ``q`` (rows per block row of ``S2``).
+
+    Returns
+    -------
+    ndarray, shape (..., n, n)
+        NaN where ``I_q - g g^T`` is singular.
     """
     q = inputs
     g1, g2, g = s2[..., :-q, :], s2[..., q:, :], s2[..., -q:, :]
@@ -40,11 +65,21 @@ def block_shift_matrix(s2: np.ndarray, inputs: int) -> np.ndarray:
 
 
 def block_shift_from_products(g21: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """:func:`block_shift_matrix`'s ``B`` from ``G2^T G1`` (..., n, n) and the last block ``g``
-    (..., q, n) of the orthonormal ``S2``.
+    """:func:`block_shift_matrix`'s ``B`` from ``G2^T G1`` and the last block of ``S2``.
 
     Where ``I_q - g g^T`` is singular (an exactly rank-deficient record whose subspace contains
     the last block column's directions) ``B`` is NaN: a counted failure, not an exception.
+
+    Parameters
+    ----------
+    g21 : ndarray, shape (..., n, n)
+        ``G2^T G1``.
+    g : ndarray, shape (..., q, n)
+        The last ``q`` rows of the orthonormal ``S2``.
+
+    Returns
+    -------
+    ndarray, shape (..., n, n)
     """
     q, n = g.shape[-2:]
     gt = np.swapaxes(g, -1, -2)
@@ -54,7 +89,25 @@ def block_shift_from_products(g21: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 @scale_free(3)
 def era_mimo(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """ERA on the block Hankel matrix of ``y`` (shape (..., N, p, q))."""
+    """ERA on the block Hankel matrix of ``y``.
+
+    With ``H1 = P S Q^T`` truncated to the ``order`` leading singular triplets,
+    ``A = S^{-1/2} P^T H2 Q S^{-1/2}`` (``H1`` / ``H2`` drop the last / first block column).
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N, p, q)
+        Impulse-response matrices (``p`` outputs, ``q`` inputs), any units; sample 0 first.
+    columns : int
+        Block columns ``c`` of ERA's ``H1`` (``r = N - c`` block rows).
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H1``), in the units of ``y``.
+    """
     y = np.asarray(y, dtype=float)
     n, p, q = y.shape[-3:]
     check_columns(n, columns, order, p, q)
@@ -68,7 +121,26 @@ def era_mimo(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
 
 @scale_free(3)
 def mstd_mimo(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """MSTD on the block Hankel matrix of ``y`` (shape (..., N, p, q))."""
+    """MSTD on the block Hankel matrix of ``y``.
+
+    The ``order`` leading right singular vectors ``S2`` of ``H`` give :func:`block_shift_matrix`,
+    whose eigenvalues are the poles; NaN poles (a counted failure, not an exception) where its
+    ``I_q - g g^T`` is singular, as for an impulse-like record.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N, p, q)
+        Impulse-response matrices (``p`` outputs, ``q`` inputs), any units; sample 0 first.
+    columns : int
+        Block columns ``c`` of ERA's ``H1`` (``r = N - c`` block rows).
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    """
     y = np.asarray(y, dtype=float)
     n, p, q = y.shape[-3:]
     check_columns(n, columns, order, p, q)

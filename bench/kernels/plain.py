@@ -109,48 +109,170 @@ def _mimo(y, columns, order, one, block_columns) -> PoleEstimate:
 
 @scale_free()
 def era_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """ERA poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
+    """ERA poles of each record of ``y``, one full SVD per record.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H1``), in the units of ``y``.
+    """
     return _siso(y, columns, order, _era_one, min(y.shape[-1] - columns, columns))  # H1
 
 
 @scale_free()
 def mstd_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """MSTD poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
+    """MSTD poles of each record of ``y``, one full SVD per record.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    """
     return _siso(y, columns, order, _mstd_one, min(y.shape[-1] - columns, columns + 1))  # H
 
 
 @scale_free()
 def ls_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """LS (Prony) poles of each row of ``y`` (shape (R, N)), one SVD-based ``lstsq`` per row."""
+    """LS (Prony) poles of each record of ``y``, one SVD-based ``lstsq`` per record.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all ``order`` of the regressor),
+        in the units of ``y``.
+    """
     return _siso(y, columns, order, _ls_one, order)  # the (N - n) x n regressor
 
 
 @scale_free()
 def kung_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """Kung's poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
+    """Kung's poles of each record of ``y``, one full SVD per record.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    """
     return _siso(y, columns, order, _kung_one, min(y.shape[-1] - columns, columns + 1),
                  ("kung",))
 
 
 @scale_free()
 def tls_esprit_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """TLS-ESPRIT poles of each row of ``y`` (shape (R, N)), full SVDs per row."""
+    """TLS-ESPRIT poles of each record of ``y``, full SVDs per record.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    """
     return _siso(y, columns, order, _tls_esprit_one, min(y.shape[-1] - columns, columns + 1))
 
 
 @scale_free()
 def mstd_iter_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """Cadzow-then-MSTD poles of each row of ``y`` (shape (R, N)), one SVD per iteration."""
+    """Cadzow-then-MSTD poles of each record of ``y``, one SVD per iteration.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of the denoised ``H``),
+        in the units of ``y``.
+    """
     return _siso(y, columns, order, _mstd_iter_one, min(y.shape[-1] - columns, columns + 1))
 
 
 @scale_free(3)
 def era_mimo_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """Block-Hankel ERA of each record of ``y`` (shape (R, N, p, q)), one full SVD each."""
+    """Block-Hankel ERA of each record of ``y``, one full SVD each.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N, p, q)
+        Impulse-response matrices (``p`` outputs, ``q`` inputs), any units; sample 0 first.
+    columns : int
+        Block columns ``c`` of ERA's ``H1`` (``r = N - c`` block rows).
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H1``), in the units of ``y``.
+    """
     return _mimo(y, columns, order, _era_mimo_one, columns)
 
 
 @scale_free(3)
 def mstd_mimo_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """Block-Hankel MSTD of each record of ``y`` (shape (R, N, p, q)), one full SVD each."""
+    """Block-Hankel MSTD of each record of ``y``, one full SVD each.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N, p, q)
+        Impulse-response matrices (``p`` outputs, ``q`` inputs), any units; sample 0 first.
+    columns : int
+        Block columns ``c`` of ERA's ``H1`` (``r = N - c`` block rows).
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    """
     return _mimo(y, columns, order, _mstd_mimo_one, columns + 1)
