@@ -420,7 +420,7 @@ def _batch_poles(y: np.ndarray, columns: int, order: int, method: str,
     other estimators (one channel only) go through :func:`bench.kernels.estimate_poles`.
     """
     from .kernels import estimate_poles, top_eigh
-    from .kernels.subspace import eigvals_or_nan
+    from .kernels.contract import eigvals_or_nan
 
     b, n_samp, p = y.shape
     if method not in ("era", "mstd"):  # a full SVD per record: in the helper thread

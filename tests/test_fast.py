@@ -32,8 +32,8 @@ from bench.kernels import (
     top_eigh,
 )
 from bench.kernels import fast as fast_mod
+from bench.kernels.contract import eigvals_or_nan
 from bench.kernels.hankel import column_range
-from bench.kernels.subspace import eigvals_or_nan
 from bench.signals import Mode, SignalModel
 from bench.sweep import paired_modes
 

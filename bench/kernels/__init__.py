@@ -5,8 +5,9 @@ accepts a leading batch axis (realisations) and returns arrays with the same lea
 The modules: :mod:`.hankel` (the convention), :mod:`.era`, :mod:`.mstd`, :mod:`.family` and
 :mod:`.mimo` (the estimators, batched LAPACK), :mod:`.fast` (their exact Gram paths),
 :mod:`.plain` (one SVD per realisation, the baseline), :mod:`.dispatch` (every estimator by
-name and path), :mod:`.modal` (poles to modes, pairing), :mod:`.subspace` (the return type and
-shared safeguards) and :mod:`.memory` (working-memory estimates).
+name and path), :mod:`.modal` (poles to modes, pairing), :mod:`.contract` (the return type,
+the float range, failure as NaN), :mod:`.subspace` (the batched leading SVD) and
+:mod:`.memory` (working-memory estimates).
 
 The names below are imported on first use, so that importing the package (as the config
 reader does, for :data:`KERNEL_VERSION`) costs nothing.
@@ -29,7 +30,7 @@ _WHERE = {
     "LOOP_ESTIMATORS": "dispatch",
     "MIMO_ESTIMATORS": "mimo",
     "MIMO_LOOP_ESTIMATORS": "dispatch",
-    "PoleEstimate": "subspace",
+    "PoleEstimate": "contract",
     "SHARED": "fast",
     "assign_to_modes": "modal",
     "block_hankel": "mimo",

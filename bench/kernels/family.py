@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .contract import PoleEstimate, eigvals_or_nan, per_matrix_or_nan, scale_free
 from .hankel import check_columns, hankel
 from .mstd import mstd, shift_matrix
-from .subspace import PoleEstimate, eigvals_or_nan, leading_svd, per_matrix_or_nan, scale_free
+from .subspace import leading_svd
 
 CADZOW_TOL = 1e-10
 CADZOW_MAX = 200

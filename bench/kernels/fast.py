@@ -133,12 +133,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from .contract import PoleEstimate, eigvals_or_nan, per_matrix_or_nan, scale_free
 from .era import era
 from .family import CADZOW_MAX, CADZOW_TOL, kung, lowrank_antidiagonal_mean, ls_fit, tls_esprit
 from .hankel import check_columns, hankel
 from .mimo import block_shift_from_products, block_shift_matrix, era_mimo, mstd_mimo
 from .mstd import mstd, shift_from_products, shift_matrix
-from .subspace import PoleEstimate, eigvals_or_nan, per_matrix_or_nan, scale_free
 
 #: Ritz residual, relative to the Ritz gap, that the convergence test asks for: an angle estimate
 #: of 1e-13, four orders inside the 1e-9 the tests demand, and near rounding for a wide gap.

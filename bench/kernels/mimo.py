@@ -13,8 +13,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from .contract import PoleEstimate, eigvals_or_nan, per_matrix_or_nan, scale_free
 from .hankel import check_columns
-from .subspace import PoleEstimate, eigvals_or_nan, leading_svd, per_matrix_or_nan, scale_free
+from .subspace import leading_svd
 
 
 def block_hankel(y: np.ndarray, columns: int) -> np.ndarray:

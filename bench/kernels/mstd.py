@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .contract import PoleEstimate, eigvals_or_nan, scale_free
 from .hankel import check_columns, hankel
-from .subspace import PoleEstimate, eigvals_or_nan, leading_svd, scale_free
+from .subspace import leading_svd
 
 
 def shift_matrix(s2: np.ndarray) -> np.ndarray:

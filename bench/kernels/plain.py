@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .contract import PoleEstimate, eigvals_or_nan, per_matrix_or_nan, scale_free
 from .family import CADZOW_MAX, CADZOW_TOL, companion, lowrank_antidiagonal_mean
 from .hankel import check_columns, hankel, split_shifted
 from .mimo import block_hankel, block_shift_matrix
 from .mstd import shift_matrix
-from .subspace import PoleEstimate, eigvals_or_nan, per_matrix_or_nan, scale_free
 
 
 def _per_record(y, columns, order, poles_of, svd_count, sample_axes=1) -> PoleEstimate:
