@@ -11,22 +11,27 @@ from __future__ import annotations
 
 import numpy as np
 
+from .contract import PoleEstimate, eigvals_or_nan, per_matrix_or_nan, scale_free
 from .family import CADZOW_MAX, CADZOW_TOL, companion, lowrank_antidiagonal_mean
 from .hankel import check_columns, hankel, split_shifted
 from .mimo import block_hankel, block_shift_matrix
 from .mstd import shift_matrix
-from .subspace import PoleEstimate, eigvals_or_nan, per_matrix_or_nan, scale_free
 
 
-def _per_row(y, columns, order, poles_of, svd_count, sample_axes=1) -> PoleEstimate:
-    """Apply ``poles_of(record, columns, order) -> (poles, singular values)`` to each record of
-    ``y`` (shape (R, N, ...)); ``svd_count`` singular values are kept per record."""
-    y = y.reshape((-1,) + y.shape[y.ndim - sample_axes:])
-    poles = np.empty((len(y), order), complex)
-    svs = np.empty((len(y), svd_count))
-    for k, row in enumerate(y):
-        poles[k], svs[k] = poles_of(row, columns, order)
-    return PoleEstimate(poles, svs)
+def _per_record(y, columns, order, poles_of, svd_count, sample_axes=1) -> PoleEstimate:
+    """Apply ``poles_of(record, columns, order) -> (poles, singular values)`` to each record.
+
+    ``y`` has any leading batch axes before the ``sample_axes`` axes of one record (``(N,)`` or
+    ``(N, p, q)``); the result has the same leading axes, ``svd_count`` singular values kept
+    per record.
+    """
+    lead = y.shape[:y.ndim - sample_axes]
+    flat = y.reshape((-1,) + y.shape[y.ndim - sample_axes:])
+    poles = np.empty((len(flat), order), complex)
+    svs = np.empty((len(flat), svd_count))
+    for k, record in enumerate(flat):
+        poles[k], svs[k] = poles_of(record, columns, order)
+    return PoleEstimate(poles.reshape(*lead, order), svs.reshape(*lead, svd_count))
 
 
 def _era_one(row, columns, order):
@@ -90,63 +95,184 @@ def _mstd_mimo_one(rec, columns, order):
 
 
 def _siso(y, columns, order, one, svd_columns, methods=()) -> PoleEstimate:
-    y = np.atleast_2d(np.asarray(y, dtype=float))
+    y = np.asarray(y, dtype=float)
     check_columns(y.shape[-1], columns, order, methods=methods)
-    return _per_row(y, columns, order, one, svd_columns)
+    return _per_record(y, columns, order, one, svd_columns)
 
 
 def _mimo(y, columns, order, one, block_columns) -> PoleEstimate:
     y = np.asarray(y, dtype=float)
-    lead, (n, p, q) = y.shape[:-3], y.shape[-3:]
+    n, p, q = y.shape[-3:]
     check_columns(n, columns, order, p, q)
-    est = _per_row(y, columns, order, one, min((n - columns) * p, block_columns * q), 3)
-    return PoleEstimate(est.poles.reshape(*lead, order), est.singular_values.reshape(*lead, -1))
+    return _per_record(y, columns, order, one, min((n - columns) * p, block_columns * q), 3)
 
 
 @scale_free()
 def era_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """ERA poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
+    """ERA poles of each record of ``y``, one full SVD per record.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H1``), in the units of ``y``.
+    """
     return _siso(y, columns, order, _era_one, min(y.shape[-1] - columns, columns))  # H1
 
 
 @scale_free()
 def mstd_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """MSTD poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
+    """MSTD poles of each record of ``y``, one full SVD per record.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    """
     return _siso(y, columns, order, _mstd_one, min(y.shape[-1] - columns, columns + 1))  # H
 
 
 @scale_free()
 def ls_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """LS (Prony) poles of each row of ``y`` (shape (R, N)), one SVD-based ``lstsq`` per row."""
+    """LS (Prony) poles of each record of ``y``, one SVD-based ``lstsq`` per record.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all ``order`` of the regressor),
+        in the units of ``y``.
+    """
     return _siso(y, columns, order, _ls_one, order)  # the (N - n) x n regressor
 
 
 @scale_free()
 def kung_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """Kung's poles of each row of ``y`` (shape (R, N)), one full SVD per row."""
+    """Kung's poles of each record of ``y``, one full SVD per record.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    """
     return _siso(y, columns, order, _kung_one, min(y.shape[-1] - columns, columns + 1),
                  ("kung",))
 
 
 @scale_free()
 def tls_esprit_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """TLS-ESPRIT poles of each row of ``y`` (shape (R, N)), full SVDs per row."""
+    """TLS-ESPRIT poles of each record of ``y``, full SVDs per record.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    """
     return _siso(y, columns, order, _tls_esprit_one, min(y.shape[-1] - columns, columns + 1))
 
 
 @scale_free()
 def mstd_iter_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """Cadzow-then-MSTD poles of each row of ``y`` (shape (R, N)), one SVD per iteration."""
+    """Cadzow-then-MSTD poles of each record of ``y``, one SVD per iteration.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N)
+        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
+    columns : int
+        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of the denoised ``H``),
+        in the units of ``y``.
+    """
     return _siso(y, columns, order, _mstd_iter_one, min(y.shape[-1] - columns, columns + 1))
 
 
 @scale_free(3)
 def era_mimo_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """Block-Hankel ERA of each record of ``y`` (shape (R, N, p, q)), one full SVD each."""
+    """Block-Hankel ERA of each record of ``y``, one full SVD each.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N, p, q)
+        Impulse-response matrices (``p`` outputs, ``q`` inputs), any units; sample 0 first.
+    columns : int
+        Block columns ``c`` of ERA's ``H1`` (``r = N - c`` block rows).
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H1``), in the units of ``y``.
+    """
     return _mimo(y, columns, order, _era_mimo_one, columns)
 
 
 @scale_free(3)
 def mstd_mimo_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """Block-Hankel MSTD of each record of ``y`` (shape (R, N, p, q)), one full SVD each."""
+    """Block-Hankel MSTD of each record of ``y``, one full SVD each.
+
+    Parameters
+    ----------
+    y : ndarray, shape (..., N, p, q)
+        Impulse-response matrices (``p`` outputs, ``q`` inputs), any units; sample 0 first.
+    columns : int
+        Block columns ``c`` of ERA's ``H1`` (``r = N - c`` block rows).
+    order : int
+        Model order ``n``.
+
+    Returns
+    -------
+    PoleEstimate
+        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    """
     return _mimo(y, columns, order, _mstd_mimo_one, columns + 1)
