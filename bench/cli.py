@@ -511,8 +511,10 @@ def compare(
              "columns, method, mode; repeatable, each restricts further.")] = None,
     fmt: Annotated[TextOrJson, typer.Option("--format", help="text or json.")] = "text",
 ) -> None:
-    """Gate a run against a baseline: z-scores of the mean and RMS damping and frequency of every
-    (snr_db, columns, method, mode) row, and an exact test of its failure count.
+    """Gate a run against a baseline: z-scores of every row's statistics, an exact test of its failures.
+
+    Every (snr_db, columns, method, mode) row is tested: z-scores of its mean and RMS damping and
+    frequency, and an exact test of its failure count.
 
     Exit 0 when every test passes, 1 listing those that do not, 2 when the runs are not
     comparable (grids, signal or order differ), a file is missing or malformed, or an option is
@@ -542,8 +544,10 @@ def methods(
     config: Annotated[Path | None, typer.Option(
         help="Also list the plugins of this study config.", show_default=False)] = None,
 ) -> None:
-    """List every estimator available: built-in, peers' (pip install 'mstd-bench[peers]'),
-    entry points (group mstd_bench.estimators) and a config's plugins.
+    r"""List every estimator available: built-in, peers', entry points and a config's plugins.
+
+    Peers' estimators come with pip install 'mstd-bench\[peers]'; entry points are those of the
+    group mstd_bench.estimators.
     """
     import tomllib
 
@@ -568,8 +572,9 @@ def methods(
 
 
 class _IdentifyProgress:
-    """``identify``'s progress: silent for the first seconds, then a line that rewrites itself
-    on a terminal, or a plain line every 10 s otherwise (stderr).
+    """``identify``'s progress on stderr: silent for the first seconds, then a status line.
+
+    On a terminal the line rewrites itself; otherwise a plain line is written every 10 s.
     """
 
     def __init__(self, clock=time.monotonic, stream=None, tty: bool | None = None):
