@@ -17,8 +17,10 @@ from . import identification as _engine
 
 
 class IdentifyWarning(UserWarning):
-    """Something in a record the user should know about (an offset, too few singular values
-    above the rounding floor, bootstrap records that missed a mode).
+    """Something in a record the user should know about.
+
+    Issued for an offset, too few singular values above the rounding floor, or bootstrap records
+    that missed a mode.
     """
 
 
@@ -111,10 +113,11 @@ class Identification:
         return pd.DataFrame(rows)
 
     def stabilisation_frame(self):
-        """Every oscillatory pole of every order of the stabilisation diagrams, as a tidy
-        :class:`pandas.DataFrame`: ``record`` (for a batch), ``order``, ``frequency_hz``,
-        ``damping``, ``stability`` (new, frequency, damping, shape or stable against the
-        previous order) and ``mode`` (the physical mode it belongs to, 0 for none).
+        """Every oscillatory pole of every order of the stabilisation diagrams, as a tidy table.
+
+        A :class:`pandas.DataFrame` with columns ``record`` (for a batch), ``order``,
+        ``frequency_hz``, ``damping``, ``stability`` (new, frequency, damping, shape or stable
+        against the previous order) and ``mode`` (the physical mode it belongs to, 0 for none).
         """
         import pandas as pd
 
@@ -215,8 +218,9 @@ def check_orders(orders) -> tuple[int, ...]:
 
 
 def _array(y) -> np.ndarray:
-    """``y`` as a real float array; ValueError for anything else (scipy's convention for
-    argument errors), naming what is wrong.
+    """``y`` as a real float array; ValueError, naming what is wrong, for anything else.
+
+    ValueError is scipy's convention for argument errors.
     """
     if np.ma.isMaskedArray(y):
         masked = int(np.ma.getmaskarray(y).sum())

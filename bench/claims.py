@@ -58,8 +58,10 @@ def applies(methods, reference) -> bool:
 
 
 def combine(verdicts) -> str:
-    """Fails if any part fails; n/a if no part was testable; holds if every part holds;
-    undecided otherwise (some part undecided or not testable).
+    """The verdict of a claim from those of its parts.
+
+    Fails if any part fails; n/a if no part was testable; holds if every part holds; undecided
+    otherwise (some part undecided or not testable).
     """
     verdicts = list(verdicts)
     if FAILS in verdicts:

@@ -104,8 +104,9 @@ def _first_difference(a, b, path: str) -> tuple[str, object, object] | None:
 
 
 def check_comparable(run_manifest: dict, base_manifest: dict) -> None:
-    """Raise :class:`Mismatch` unless the signals, noise models, swept fields and model orders
-    agree, naming the first field that differs.
+    """Raise :class:`Mismatch` unless the signals, noise models, swept fields and model orders agree.
+
+    The message names the first field that differs.
     """
     run_cfg, base_cfg = run_manifest.get("config", {}), base_manifest.get("config", {})
     for section, key in (("signal", None), ("noise", None), ("sweep", "axes"),
@@ -430,8 +431,9 @@ def _subset_number(spec: str, key: str, text: str) -> float:
 
 def parse_subset(specs: Sequence[str], keys: Sequence[str] = KEYS
                  ) -> list[tuple[str, str, object]]:
-    """Parse ``--subset`` specifications into ``(key, spec, values)`` with ``values`` a list
-    of values or an inclusive ``(lo, hi)`` range.
+    """Parse ``--subset`` specifications into ``(key, spec, values)`` triples.
+
+    ``values`` is a list of values or an inclusive ``(lo, hi)`` range.
 
     ``key=v1,v2`` lists values, ``key=lo:hi`` an inclusive numeric range; keys are snr_db,
     columns, method and mode, and a swept study's axes (``keys``).

@@ -161,8 +161,9 @@ class Config:
         return {a.field: v for a, v in zip(self.axes, combo, strict=True)}
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved config as plain data: a config document (TOML/JSON-able) that
-        :func:`parse_config` reads back into this study.
+        """The resolved config as plain data: a config document (TOML/JSON-able).
+
+        :func:`parse_config` reads it back into this study.
         """
         d = {"name": self.name}
         sig = self.signal
@@ -195,8 +196,10 @@ class Config:
         return [m.identity() for m in self.estimate.external]
 
     def study_hash(self) -> str:
-        """Hash of everything that determines the results: the config without ``[run]``, the
-        external estimators' identities, the storage format version and the kernel version.
+        """Hash of everything that determines the results.
+
+        That is the config without ``[run]``, the external estimators' identities, the storage
+        format version and the kernel version.
         """
         d = self.to_dict()
         del d["run"]
@@ -307,8 +310,9 @@ def _modes(raw: Any, unit: str, dt: float, source: str | None,
 def _columns(raw: Any, samples: int, order: int, outputs: int, inputs: int,
              methods: tuple[str, ...],
              source: str | None) -> tuple[tuple[int, ...], tuple[float, ...] | None]:
-    """The column counts (and fractions, if given so), each checked against
-    :func:`column_range` (of the study's methods) before any is listed.
+    """The column counts (and fractions, if given so), each checked before any is listed.
+
+    The check is against :func:`column_range` (of the study's methods).
     """
     field = "sweep.columns"
     lo, hi = column_range(samples, order, outputs, inputs, methods)
@@ -493,8 +497,9 @@ _MODE_AXIS = re.compile(r"modes\.([1-9][0-9]*)\.(amplitude|frequency|damping)")
 
 
 def _axes(doc: dict, source: str | None) -> tuple[Axis, ...]:
-    """``[sweep.axes]``: known fields, non-empty lists of distinct values (the values' own
-    rules are checked point by point, by the same code as the fields').
+    """``[sweep.axes]``: known fields, non-empty lists of distinct values.
+
+    The values' own rules are checked point by point, by the same code as the fields'.
     """
     sw = doc.get("sweep")
     raw = sw.get("axes", {}) if isinstance(sw, dict) else {}

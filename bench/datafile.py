@@ -1,5 +1,6 @@
-"""Reading a user's measured record: text, ``.npy``, ``.npz`` or MATLAB ``.mat``, one column per
-channel, with an optional time column and the usual preprocessing (a span, decimation).
+"""Reading a user's measured record: text, ``.npy``, ``.npz`` or MATLAB ``.mat``, one column per channel.
+
+An optional time column and the usual preprocessing (a span, decimation) are handled too.
 
 Text files (any other suffix) are CSV, TSV, ``;``- or ``|``-separated or whitespace-aligned
 columns, UTF-8 (a byte-order mark is fine). ``#`` starts a comment to the end of the line; blank
@@ -89,9 +90,10 @@ class Record:
 
 
 def parse_delimiter(text: str | None) -> object:
-    r"""The delimiter a ``--delimiter`` value names: ``auto`` (Ellipsis), one character, the
-    escape ``\t`` (as typed in a shell, or a real tab), ``tab``, or ``space`` / ``whitespace``
-    (None: runs of blanks).
+    r"""The delimiter a ``--delimiter`` value names.
+
+    The value is ``auto`` (Ellipsis), one character, the escape ``\t`` (as typed in a shell, or a
+    real tab), ``tab``, or ``space`` / ``whitespace`` (None: runs of blanks).
     """
     if text is None or text == "auto":
         return ...
@@ -138,17 +140,19 @@ def _is_number(field: str) -> bool:
 
 
 def _numeric_looking(field: str) -> bool:
-    """A field made of digits and number punctuation only (``1_000``, ``1,5``, ``1.2.3``): a
-    mistyped number, never a channel name.
+    """A field made of digits and number punctuation only: a mistyped number, never a channel name.
+
+    For example ``1_000``, ``1,5`` or ``1.2.3``.
     """
     f = field.strip().strip('"')
     return bool(f) and set(f) <= _NUMBER_CHARS and any(ch.isdigit() for ch in f)
 
 
 def _sniff(lines: list[str]):
-    """The delimiter of a text file from its first content lines (see :func:`parse_delimiter`):
-    the first of tab, ';', ',' and '|' that splits at least half the sampled lines into the same
-    number (2 or more) of fields, else whitespace.
+    """The delimiter of a text file from its first content lines (see :func:`parse_delimiter`).
+
+    It is the first of tab, ';', ',' and '|' that splits at least half the sampled lines into the
+    same number (2 or more) of fields, else whitespace.
     """
     for cand in ("\t", ";", ",", "|"):
         try:
@@ -210,8 +214,9 @@ class _TextReader:
             raise DataError(f"{self.path}: is not UTF-8 text (line {line_no + 1})") from None
 
     def read(self) -> tuple[list[str] | None, np.ndarray]:
-        """Header names (or None) and the data (rows, columns); :meth:`line_of` finds a row's
-        line where a message needs it.
+        """Header names (or None) and the data (rows, columns).
+
+        :meth:`line_of` finds a row's line where a message needs it.
         """
         lines = self._lines()
         head: list[tuple[int, str]] = []  # the first content lines, to sniff and find the header
@@ -442,8 +447,10 @@ def _time_name(name: str) -> tuple[bool, str | None]:
 
 
 def parse_bound(text, name: str):
-    """A ``--start`` / ``--stop`` value: ``("samples", k)`` for an integer, ``("time", s)`` for
-    a number with a unit (``2.5s``, ``300ms``, ``40us``).
+    """A ``--start`` / ``--stop`` value as ``("samples", k)`` or ``("time", s)``.
+
+    ``("samples", k)`` for an integer, ``("time", s)`` for a number with a unit (``2.5s``,
+    ``300ms``, ``40us``).
     """
     if isinstance(text, int | np.integer) and not isinstance(text, bool):
         return "samples", int(text)

@@ -1,5 +1,4 @@
-"""Identification of a measured record: the numerics behind :func:`bench.identify` and the
-``identify`` command.
+"""Identification of a measured record: the numerics of :func:`bench.identify` and the ``identify`` command.
 
 A record is ``N`` samples of ``p`` channels (one column per sensor): a free decay or the response
 to a single impulse. It is identified jointly, as a single-input, ``p``-output system: one block
@@ -263,9 +262,10 @@ class Realisation:
         return shift_matrix(v)
 
     def poles(self, order: int, shapes: bool = False):
-        """Discrete poles of ``order`` (fewer when the rank is lower) and, with ``shapes``, the
-        realisation's mode shapes: ``C psi_k`` per pole (columns), ``C`` the first block row of
-        the observability matrix and ``psi_k`` the eigenvectors of the state matrix.
+        """Discrete poles of ``order`` (fewer when the rank is lower) and, with ``shapes``, mode shapes.
+
+        The mode shapes are the realisation's: ``C psi_k`` per pole (columns), ``C`` the first
+        block row of the observability matrix and ``psi_k`` the eigenvectors of the state matrix.
 
         Returns
         -------
@@ -292,9 +292,11 @@ class Realisation:
 
 
 def _basis(z: np.ndarray, t: np.ndarray, samples: int) -> np.ndarray:
-    """Real least-squares basis of the poles at times ``t``: per oscillatory pole (Im z > 0)
-    ``Re`` and ``Im`` of ``z^(t - t0)``, per real pole ``z^(t - t0)``, with ``t0 = 0`` inside
-    the unit circle and ``N - 1`` outside (so every column peaks at 1 and none overflows).
+    """Real least-squares basis of the poles at times ``t``.
+
+    Per oscillatory pole (Im z > 0) its columns are ``Re`` and ``Im`` of ``z^(t - t0)``, per real
+    pole ``z^(t - t0)``, with ``t0 = 0`` inside the unit circle and ``N - 1`` outside (so every
+    column peaks at 1 and none overflows).
     """
     cols = []
     for zk in z:
@@ -378,8 +380,9 @@ def normalised_shape(c: np.ndarray) -> np.ndarray:
 
 
 def mpc(phi: np.ndarray) -> np.ndarray:
-    """Modal phase collinearity ``|phi^T phi|^2 / (phi^H phi)^2`` per row: 1 for a real (normal)
-    mode shape, 0 for a circular one; unchanged by any complex scaling (Pappa et al. 1993).
+    """Modal phase collinearity ``|phi^T phi|^2 / (phi^H phi)^2`` per row (Pappa et al. 1993).
+
+    It is 1 for a real (normal) mode shape, 0 for a circular one; unchanged by any complex scaling.
     """
     phi = np.atleast_2d(phi)
     num = np.abs(np.einsum("ko,ko->k", phi, phi)) ** 2
@@ -529,8 +532,9 @@ def cluster(orders: np.ndarray, f: np.ndarray, stable: np.ndarray, tol_frequency
 
 
 def default_min_stable(count: int) -> int:
-    """Orders a physical mode must be stable in by default: a third of the diagram's orders,
-    at least 3 (all of them when the diagram has fewer than 3 orders after the first).
+    """Orders a physical mode must be stable in by default: a third of the diagram's orders.
+
+    At least 3 (all of them when the diagram has fewer than 3 orders after the first).
     """
     return max(min(3, max(count - 1, 1)), -(-count // 3))
 
@@ -687,7 +691,8 @@ def interval_summary(estimates: np.ndarray, centre: np.ndarray, confidence: floa
 
 
 def apply_detrend(y: np.ndarray, kind: str, axis: int = 0) -> np.ndarray:
-    """``y`` without its mean (``"mean"``) or least-squares line (``"linear"``) along ``axis``;
+    """``y`` without its mean (``"mean"``) or least-squares line (``"linear"``) along ``axis``.
+
     ``"none"`` returns it unchanged.
     """
     if kind == "none":
@@ -809,9 +814,10 @@ def _continuous(z: np.ndarray, dt: float) -> np.ndarray:
 
 
 def _poles_by_method(y: np.ndarray, settings: Settings):
-    """A function ``(order, shapes) -> z`` or ``(z, phi)`` giving every order's poles (and
-    realisation shapes), the singular values and the rank above the rounding floor (None: not
-    computed).
+    """A function giving every order's poles, the singular values and the rank.
+
+    The function is ``(order, shapes) -> z`` or ``(z, phi)`` (with the realisation shapes); the
+    rank is that above the rounding floor (None: not computed).
     """
     method, c = settings.method, settings.columns
     if method in JOINT_METHODS:
@@ -960,8 +966,9 @@ def _offset_notes(z, mean, std, n_samp) -> list[str]:
 
 def _diagram(at, settings: Settings, dt: float, p: int,
              progress=None) -> tuple[Stabilisation, np.ndarray]:
-    """The stabilisation diagram of ``settings.orders`` with its physical modes, and each
-    pole's index among its order's oscillatory poles.
+    """The stabilisation diagram of ``settings.orders`` with its physical modes, and pole indices.
+
+    The index of each pole is its index among its order's oscillatory poles.
     """
     orders = settings.orders
     rec = {"order": [], "f": [], "d": [], "s": [], "cls": [], "local": []}

@@ -314,8 +314,9 @@ def catalogue(plugins: Mapping[str, str] | None = None,
 
 @functools.lru_cache(maxsize=64)
 def _function(method: Method) -> Callable:
-    """The function of an external estimator, imported once per process and checked to be
-    the code the study was keyed by.
+    """The function of an external estimator, imported once per process.
+
+    It is checked to be the code the study was keyed by.
     """
     where, qualname = method.target.rsplit(":", 1)
     if where.endswith(".py"):

@@ -330,8 +330,9 @@ def startup(repeats: int, log: Callable[[str], None]) -> list[dict]:
 
 def studies(configs: dict[str, Config], log: Callable[[str], None],
             quick: bool = False) -> list[dict]:
-    """Whole studies on the fast paths against their batched-LAPACK paths (``svd``), one
-    worker, one run each: the estimators beyond the Fig. 1 path and MIMO.
+    """Whole studies on the fast paths against their batched-LAPACK paths (``svd``).
+
+    One worker, one run each: the estimators beyond the Fig. 1 path and MIMO.
     """
     rows = []
     for name, cfg in configs.items():

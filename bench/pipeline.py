@@ -243,8 +243,9 @@ def _figures(run: Run, summary: pd.DataFrame, differences: pd.DataFrame,
 
 
 def draw(stem: Path, plot: str, table: pd.DataFrame, kw: dict) -> list[Path]:
-    """Build one figure from its table and write it in every format (a unit of work a worker
-    process can take: matplotlib is imported where the figure is drawn).
+    """Build one figure from its table and write it in every format.
+
+    A unit of work a worker process can take: matplotlib is imported where the figure is drawn.
     """
     from . import plotting
 
@@ -252,8 +253,10 @@ def draw(stem: Path, plot: str, table: pd.DataFrame, kw: dict) -> list[Path]:
 
 
 def _draw_all(root: Path, jobs: list[tuple], runner=None) -> list[Path]:
-    """Every figure, on the run's worker processes when it has two or more (each figure in a
-    process of its own: drawing is the costliest step after the sweep), else here.
+    """Every figure, on the run's worker processes when it has two or more, else here.
+
+    On worker processes, each figure is drawn in a process of its own: drawing is the costliest
+    step after the sweep.
     """
     tasks = [(root / stem, plot, table, kw) for stem, plot, table, kw in jobs]
     if runner is not None and getattr(runner, "workers", 1) > 1 and len(tasks) > 1:
@@ -262,8 +265,9 @@ def _draw_all(root: Path, jobs: list[tuple], runner=None) -> list[Path]:
 
 
 def render(out: Path, command: str | None = None, x: str = "columns") -> list[Path]:
-    """(Re-)render a finished run directory's figures from its tables, against ``x``
-    (``columns``, the default, gives the Note's Fig. 1; or any swept field of the study).
+    """(Re-)render a finished run directory's figures from its tables, against ``x``.
+
+    ``x`` is ``columns`` (the default, giving the Note's Fig. 1) or any swept field of the study.
 
     Raises
     ------

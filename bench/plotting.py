@@ -68,9 +68,10 @@ def _label(keys: list[str], values: tuple) -> str:
 
 
 def _others(table: pd.DataFrame, x: str, keys: tuple[str, ...]) -> list[str]:
-    """The keys that make rows of panels when ``x`` is on the horizontal axis: every key but
-    ``x``; the column count counts as a key (through its fraction of the record length, where
-    the study gives it so) unless it is ``x``.
+    """The keys that make rows of panels when ``x`` is on the horizontal axis: every key but ``x``.
+
+    The column count counts as a key (through its fraction of the record length, where the study
+    gives it so) unless it is ``x``.
     """
     column_key = "column_fraction" if "column_fraction" in keys else "columns"
     candidates = [k for k in keys if k != "column_fraction"] + [column_key]
@@ -267,9 +268,10 @@ _STABILITY_STYLE = {
 
 
 def plot_stabilisation(panels: list, count: int = SV_SHOWN) -> Figure:
-    """Stabilisation diagrams: every pole's frequency against its order, by stability class,
-    with the leading singular values beside each on the same vertical scale (index k against
-    order k: order n uses the first n).
+    """Stabilisation diagrams: every pole's frequency against its order, by stability class.
+
+    Beside each diagram are the leading singular values on the same vertical scale (index k
+    against order k: order n uses the first n).
 
     Parameters
     ----------

@@ -210,8 +210,9 @@ def _pairs(config: Config, reference: str) -> list[tuple[int, int]]:
 def differences_table(
     config: Config, result: SweepResult, reference: str | None = None
 ) -> pd.DataFrame:
-    """Method minus ``reference`` (default: the config's) per (snr_db, columns, method, mode),
-    with paired 95 % intervals.
+    """Method minus ``reference`` (default: the config's), with paired 95 % intervals.
+
+    One row per (snr_db, columns, method, mode).
 
     Parameters
     ----------

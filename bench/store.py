@@ -1,5 +1,6 @@
-"""Run directories: the one owner of their layout, for writing (:class:`RunStore`) and reading
-(:func:`read_run`).
+"""Run directories: the one owner of their layout, for writing and reading.
+
+:class:`RunStore` writes them, :func:`read_run` reads them.
 
 Layout of a run directory::
 
@@ -387,8 +388,10 @@ class Run:
             return self.root.name
 
     def key_columns(self) -> list[str]:
-        """A swept study's key columns besides (snr_db, columns, method, mode): its swept
-        fields, and ``column_fraction`` where column counts were given as fractions.
+        """A swept study's key columns besides (snr_db, columns, method, mode).
+
+        They are its swept fields, and ``column_fraction`` where column counts were given as
+        fractions.
         """
         sweep = self.config["sweep"]
         axes = list(sweep.get("axes") or {})

@@ -371,8 +371,9 @@ def check_memory(config: Config, workers: int, available: int | None = None) -> 
 
 
 def assemble(config: Config, results: Iterable[UnitResult], point: int = 0) -> SweepResult:
-    """Place one scenario point's unit results into the full arrays (methods, snr, columns,
-    realisations, modes); the results of other points are skipped.
+    """Place one scenario point's unit results into the full arrays; other points' are skipped.
+
+    The arrays are of shape (methods, snr, columns, realisations, modes).
     """
     cfg = config.point(point)
     shape = (

@@ -50,8 +50,9 @@ class UnitResult:
 
 @dataclass(frozen=True)
 class SweepResult:
-    """All per-realisation estimates of one scenario point: arrays of shape (methods, snr,
-    columns, realisations, modes).
+    """All per-realisation estimates of one scenario point.
+
+    Arrays of shape (methods, snr, columns, realisations, modes).
     """
 
     damping: np.ndarray
