@@ -1,4 +1,5 @@
-"""Shared fixtures. No global RNG: every random draw below comes from a seeded Generator."""
+"""Shared fixtures (helpers are in tests/helpers.py). No global RNG: every random draw below
+comes from a seeded Generator."""
 
 from __future__ import annotations
 
@@ -15,7 +16,8 @@ from hypothesis import HealthCheck, settings  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
 from bench.config import parse_config  # noqa: E402
-from bench.signals import Mode, SignalModel  # noqa: E402
+
+from .helpers import study_doc  # noqa: E402
 
 _BLAS = threadpool_limits(limits=1, user_api="blas")  # numpy may have started its threads already
 
@@ -27,30 +29,6 @@ settings.register_profile("explore", max_examples=2000, **_COMMON)
 settings.load_profile(os.environ.get("MSTD_BENCH_HYPOTHESIS", "ci"))
 
 
-def note_signal(unit: str = "rad/s", samples: int = 200) -> SignalModel:
-    """The Note's two-mode signal."""
-    return SignalModel((Mode(1.0, 1.0, 0.02), Mode(1.2, 1.2, 0.02)), 0.2, samples, unit)
-
-
-def study_doc(**sweep) -> dict:
-    """A small valid config document; ``sweep`` entries override [sweep]."""
-    doc = {
-        "name": "t",
-        "signal": {
-            "samples": 200, "dt": 0.2, "frequency_unit": "rad/s",
-            "modes": [
-                {"amplitude": 1.0, "frequency": 1.0, "damping": 0.02},
-                {"amplitude": 1.2, "frequency": 1.2, "damping": 0.02},
-            ],
-        },
-        "sweep": {"columns": [60, 100, 140], "snr_db": [10.0, 0.0], "realisations": 6, "seed": 7},
-        "estimate": {"methods": ["era", "mstd"], "order": 4},
-        "run": {"jobs": 1, "chunk": 4},
-    }
-    doc["sweep"].update(sweep)
-    return doc
-
-
 @pytest.fixture
 def small_config():
     return parse_config(study_doc())
@@ -58,4 +36,19 @@ def small_config():
 
 @pytest.fixture
 def rng():
+    """A Generator of a fixed seed, new in every test."""
     return np.random.default_rng(20261213)
+
+
+@pytest.fixture
+def noisy(rng):
+    """``noisy(clean, sigma, records)``: ``clean + sigma * e`` with ``e`` standard normal of
+    shape ``(*records, *clean.shape)`` (``records`` an int or a tuple), drawn from the test's
+    :func:`rng`, so that a test's draws follow one another from its fixed seed."""
+
+    def draw(clean, sigma, records=()):
+        lead = (records,) if isinstance(records, int) else tuple(records)
+        clean = np.asarray(clean)
+        return clean + sigma * rng.standard_normal(lead + clean.shape)
+
+    return draw

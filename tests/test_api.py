@@ -5,12 +5,13 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import note_signal
 
 import bench
 import bench.api
 from bench.api import IdentifyWarning
 from bench.signals import Mode, SignalModel
+
+from .helpers import note_signal
 
 
 @pytest.mark.parametrize("method", ["era", "mstd"])

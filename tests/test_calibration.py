@@ -33,11 +33,12 @@ tables, about 12 s on one core.
 
 import numpy as np
 import pytest
-from conftest import study_doc
 
 from bench.config import parse_config
 from bench.stats import DIFF_STATS, differences_table, trends_table
 from bench.sweep import SweepResult, run_sweep
+
+from .helpers import study_doc
 
 BLOCKS, PER = 800, 40
 

@@ -2,20 +2,19 @@ import json
 import shlex
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from plain_reference import estimate_one
-from typer.testing import CliRunner
 
 from bench.cli import app
 from bench.config import load_config
+from bench.shipped import shipped
 
-ROOT = Path(__file__).resolve().parents[1]
-SMOKE = ROOT / "configs" / "smoke.toml"
-runner = CliRunner()
+from .helpers import ROOT, runner
+from .plain_reference import estimate_one
+
+SMOKE = shipped("smoke")
 
 
 @pytest.fixture(scope="module")

@@ -13,16 +13,16 @@ import numpy as np
 import pandas as pd
 import pytest
 from scipy import stats
-from typer.testing import CliRunner
 
 import bench.compare as cmp
 from bench.cli import app
+from bench.shipped import shipped
 
-ROOT = Path(__file__).resolve().parents[1]
+from .helpers import ROOT, runner
+
 BASE = ROOT / "results" / "baselines" / "smoke"  # committed: 40 rows, 20 realisations, seed 1
 STATS = ["mean_damping", "rms_damping", "mean_frequency_hz", "rms_frequency_hz"]
 SES = [f"se_{s}" for s in STATS]
-runner = CliRunner()
 
 
 def _run_dir(path: Path, summary: pd.DataFrame | None = None) -> Path:
@@ -298,7 +298,7 @@ def test_estimated_standard_errors_need_the_student_t_limit():
 
 
 def test_another_seed_and_fewer_realisations(tmp_path):
-    res = runner.invoke(app, ["run", str(ROOT / "configs" / "smoke.toml"), "--out",
+    res = runner.invoke(app, ["run", str(shipped("smoke")), "--out",
                               str(tmp_path / "s2"), "--seed", "2", "--realisations", "15",
                               "--quiet", "--jobs", "1"])
     assert res.exit_code == 0, res.output

@@ -1,17 +1,17 @@
 """Cramér–Rao bound: analytic Jacobians, scaling, independent parametrisations, spec values."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from conftest import note_signal, study_doc
 
 from bench.config import load_config, parse_config
 from bench.crb import crb, fisher, jacobian, mimo_fisher, mimo_jacobian
 from bench.noise import NoiseModel
+from bench.shipped import shipped
 from bench.signals import Mode, SignalModel
 from bench.stats import summary_table
 from bench.sweep import run_sweep
+
+from .helpers import mimo_signal, note_signal, study_doc
 
 
 def model_samples(theta, t):
@@ -98,10 +98,6 @@ def test_era_at_square_hankel_is_near_the_bound_at_30_db():
 
 
 # --- MIMO: the rank-one residue model -------------------------------------------------------
-
-def mimo_config_signal():
-    return load_config(Path(__file__).resolve().parents[1] / "configs" / "mimo.toml").signal
-
 
 def wide_signal():
     """3 outputs, 2 inputs, a zero in a mode shape, the largest participation on input 1."""
@@ -214,7 +210,7 @@ def largest_participation(sig):
     return [int(np.argmax(np.abs(m.participation))) for m in sig.modes]
 
 
-@pytest.mark.parametrize("make", [mimo_config_signal, wide_signal])
+@pytest.mark.parametrize("make", [mimo_signal, wide_signal])
 def test_mimo_jacobian_equals_finite_differences_of_the_rank_one_model(make):
     sig = make()
     fixed = largest_participation(sig)
@@ -235,7 +231,7 @@ def test_mimo_bound_against_a_direct_polar_parametrisation():
     # (zeta, w, |c_o|, arg c_o, |b_i|, arg b_i) with b fixed to 1 at the *smallest*
     # participation instead of the largest: zeta and w are diagonal entries of F^-1, no delta
     # method, and neither the fixed entry nor the coordinates may change the bound
-    sig = mimo_config_signal()
+    sig = mimo_signal()
     p, q = sig.outputs, sig.inputs
     fixed = [int(np.argmin(np.abs(m.participation))) for m in sig.modes]
     t = np.arange(sig.samples) * sig.dt
@@ -270,7 +266,7 @@ def test_mimo_bound_against_a_direct_polar_parametrisation():
                                rtol=1e-6)
 
 
-@pytest.mark.parametrize("make", [mimo_config_signal, wide_signal])
+@pytest.mark.parametrize("make", [mimo_signal, wide_signal])
 def test_mimo_bound_against_the_pseudo_inverse_of_the_over_parametrised_model(make):
     # c and b both free: F has a two-dimensional null space per mode (the complex scale c ->
     # alpha c, b -> b / alpha), and for the estimable (sigma, wd) any generalised inverse, here
@@ -329,7 +325,7 @@ def test_mimo_bound_equals_the_full_residue_bound_when_rank_one_is_no_constraint
 def test_mimo_bound_is_below_the_full_residue_bound_on_the_mimo_config():
     # configs/mimo.toml at 10 dB: the full-residue bound over the rank-one one is measured as
     # 1.770 and 1.978 (damping, modes 1 and 2), 1.863 and 1.792 (frequency)
-    sig = mimo_config_signal()
+    sig = mimo_signal()
     noise = sig.noise_sigma(10.0)
     zeta, freq = full_residue_bound(sig, noise)
     got = crb(sig, noise)
@@ -344,7 +340,7 @@ def test_no_mimo_estimator_beats_the_bound():
     # below 1 - 3 se by chance (the full-residue bound puts ERA near 0.6)
     import dataclasses
 
-    cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "mimo.toml")
+    cfg = load_config(shipped("mimo"))
     cfg = dataclasses.replace(
         cfg, sweep=dataclasses.replace(cfg.sweep, columns=(100,), snr_db=(10.0,),
                                        realisations=400),
@@ -393,7 +389,7 @@ def test_ar1_bound_against_the_full_covariance_siso(phi):
 
 @pytest.mark.parametrize("phi", AR1_PHIS)
 def test_ar1_bound_against_the_full_covariance_mimo(phi):
-    sig = mimo_config_signal()
+    sig = mimo_signal()
     s = channel_noise(sig)  # unequal per channel, so that a wrong weighting shows
     noise = NoiseModel("ar1", phi)
     f_direct = direct_fisher(mimo_jacobian(sig), s, noise)
@@ -407,7 +403,7 @@ def test_ar1_bound_against_the_full_covariance_mimo(phi):
     np.testing.assert_allclose(got.frequency_hz, freq, rtol=1e-10)
 
 
-@pytest.mark.parametrize("make", [note_signal, mimo_config_signal])
+@pytest.mark.parametrize("make", [note_signal, mimo_signal])
 def test_ar1_with_phi_zero_is_the_white_bound(make):
     sig = make()
     s = sig.noise_sigma(10.0)

@@ -6,12 +6,11 @@ import re
 import numpy as np
 import pytest
 import scipy.io
-from typer.testing import CliRunner
 
 from bench.cli import app
 from bench.datafile import DataError, parse_delimiter, read_record
 
-runner = CliRunner()
+from .helpers import runner
 
 T = np.arange(400) * 0.01
 Y = np.column_stack([np.exp(-0.3 * T) * np.sin(7.0 * T), 0.5 * np.exp(-0.2 * T) * np.cos(3.0 * T)])

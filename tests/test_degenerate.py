@@ -3,7 +3,6 @@ NaN poles (a counted failure) instead of an exception, rows that never affect ea
 
 import numpy as np
 import pytest
-from conftest import note_signal
 
 from bench.crb import crb
 from bench.kernels import (
@@ -15,6 +14,8 @@ from bench.kernels import (
 )
 from bench.signals import Mode, SignalModel
 from bench.sweep import paired_modes
+
+from .helpers import note_signal
 
 
 def _fast(method):

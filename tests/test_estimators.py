@@ -2,11 +2,12 @@
 
 import numpy as np
 import pytest
-from conftest import note_signal
-from plain_reference import POLES, estimate_one
 
 from bench.kernels import ESTIMATORS, era, estimate_poles, mstd, shift_matrix
 from bench.sweep import paired_modes
+
+from .helpers import note_signal
+from .plain_reference import POLES, estimate_one
 
 
 def estimate_modes(y, columns, order, method, dt, s_true):
@@ -72,7 +73,7 @@ def test_batched_equals_single_signal(method, rng):
 
 def test_singular_values_are_those_of_h1_and_h(rng):
     y = rng.standard_normal(80)
-    from plain_reference import hankel_loop
+    from .plain_reference import hankel_loop
 
     h = hankel_loop(y, 30)
     np.testing.assert_allclose(era(y, 30, 4).singular_values, np.linalg.svd(h[:, :-1])[1], rtol=1e-12)

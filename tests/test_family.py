@@ -2,12 +2,13 @@
 
 import numpy as np
 import pytest
-from conftest import note_signal
-from plain_reference import POLES, estimate_one
 
 from bench.kernels import ESTIMATORS, LOOP_ESTIMATORS, cadzow
 from bench.kernels.family import antidiagonal_mean, companion
 from bench.sweep import paired_modes
+
+from .helpers import note_signal
+from .plain_reference import POLES, estimate_one
 
 FAMILY = ["ls", "kung", "tls-esprit", "mstd-iter"]
 

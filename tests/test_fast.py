@@ -5,14 +5,10 @@ The oracle of the grid tests is the plain loop (one ``numpy.linalg.svd`` per rea
 ``plain_reference`` in test_family.py and test_mimo.py.
 """
 
-from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import note_signal
 
-from bench.config import load_config
-from bench.kernels.hankel import column_range
 from bench.kernels import (
     ESTIMATORS,
     LOOP_ESTIMATORS,
@@ -33,18 +29,18 @@ from bench.kernels import (
     top_eigh,
 )
 from bench.kernels import fast as fast_mod
+from bench.kernels.hankel import column_range
 from bench.kernels.subspace import eigvals_or_nan
 from bench.signals import Mode, SignalModel
 from bench.sweep import paired_modes
+
+from .helpers import mimo_signal, note_signal
 
 FIG1_COLUMNS = list(range(60, 141, 2))
 MIMO_COLUMNS = list(range(40, 161, 4))
 SISO = ("era", "mstd", "ls", "kung", "tls-esprit", "mstd-iter")
 SUBSPACE = ("era", "mstd", "ls", "kung", "tls-esprit")  # all but Cadzow's, the costly one
 
-
-def mimo_signal():
-    return load_config(Path(__file__).resolve().parents[1] / "configs" / "mimo.toml").signal
 
 
 @pytest.mark.parametrize("structured_from", [10_000, 0])  # batched GEMM, then structured sums

@@ -15,9 +15,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import note_signal
 from threadpoolctl import threadpool_limits
-from typer.testing import CliRunner
 
 import bench
 import bench.kernels
@@ -28,7 +26,7 @@ from bench.crb import crb
 from bench.kernels import block_hankel, era, era_mimo, mstd, mstd_mimo
 from bench.signals import Mode, SignalModel
 
-runner = CliRunner()
+from .helpers import note_signal, runner
 
 THREE = SignalModel((Mode(1.0, 1.0, 0.02), Mode(0.8, 1.7, 0.03), Mode(0.6, 2.6, 0.01)), 0.1,
                     400, "Hz")

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from conftest import note_signal
 
 from bench.config import load_config
 from bench.crb import crb, mimo_crb
@@ -15,13 +14,10 @@ from bench.kernels import (
     mstd,
     mstd_mimo,
 )
+from bench.shipped import shipped
 from bench.sweep import paired_modes, run_sweep
 
-
-def mimo_signal():
-    from pathlib import Path
-
-    return load_config(Path(__file__).resolve().parents[1] / "configs" / "mimo.toml").signal
+from .helpers import mimo_signal, note_signal
 
 
 def test_block_hankel_convention(rng):
@@ -114,8 +110,7 @@ def test_mimo_bound_reduces_to_siso_and_scales():
 def test_mimo_study_runs_and_noise_is_per_channel(tmp_path):
     import dataclasses
 
-    cfg = load_config(__import__("pathlib").Path(__file__).resolve().parents[1]
-                      / "configs" / "mimo.toml")
+    cfg = load_config(shipped("mimo"))
     cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, columns=(60, 140),
                                                               realisations=4))
     res = run_sweep(cfg, jobs=1)

@@ -11,18 +11,14 @@ import textwrap
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import study_doc
-from tomli_w import dumps
-from typer.testing import CliRunner
 
-from bench.cli import app
 from bench.config import ConfigError, parse_config
 from bench.crb import crb, jacobian
 from bench.noise import NoiseModel
 from bench.stats import study_tables, summary_table
 from bench.sweep import assemble, execute, plan, records, run_sweep
 
-runner = CliRunner()
+from .helpers import ROOT, invoke, study_doc, write
 
 # ERA written out independently of bench.kernels: one full SVD per record
 PLUGIN = textwrap.dedent('''
@@ -41,16 +37,6 @@ PLUGIN = textwrap.dedent('''
 ''')
 
 
-def invoke(*args):
-    res = runner.invoke(app, [str(a) for a in args])
-    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
-    return res
-
-
-def write(path, doc, name="c.toml"):
-    cfg = path / name
-    cfg.write_text(dumps(doc))
-    return cfg
 
 
 @pytest.fixture
@@ -326,9 +312,8 @@ def test_a_swept_run_through_every_command(tmp_path):
 
 
 def test_the_suite_runs_every_kind_of_estimator(plugins, monkeypatch):
-    from pathlib import Path
 
-    monkeypatch.chdir(Path(__file__).resolve().parents[1])
+    monkeypatch.chdir(ROOT)
     out = plugins / "suite"
     res = invoke("suite", "--out", out, "--realisations", "3", "--quiet", "--methods",
                  "era,mstd,fileera,pencil,epera", "--plugin",
@@ -356,9 +341,8 @@ def test_the_suite_runs_every_kind_of_estimator(plugins, monkeypatch):
 
 def test_the_worked_example_plugin_reproduces_mstd(tmp_path):
     import tomllib
-    from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1] / "examples"
+    root = ROOT / "examples"
     doc = tomllib.loads((root / "pencil.toml").read_text())
     doc["sweep"]["realisations"] = 6
     doc["estimate"]["plugins"]["pencil"] = str(root / "pencil.py") + ":estimate"

@@ -16,11 +16,12 @@ import warnings
 
 import numpy as np
 import pytest
-from conftest import note_signal
 from scipy.optimize import linear_sum_assignment
 
 from bench import peers
 from bench.kernels import era
+
+from .helpers import note_signal
 
 NAMES = tuple(peers.PEERS)
 DT, SAMPLES, ORDER = 0.2, 200, 4

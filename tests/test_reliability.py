@@ -12,29 +12,20 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import study_doc
 from hypothesis import example, given
 from hypothesis import strategies as st
-from test_config import BAD, _set, shown
 from tomli_w import dumps
-from typer.testing import CliRunner
 
 from bench.cli import app
 
-runner = CliRunner()
+from .helpers import BAD, BAD_IDS, runner, set_field, shown, study_doc, write
 
 
-def write(tmp_path, doc, name="c.toml"):
-    path = tmp_path / name
-    path.write_text(dumps(doc))
-    return path
-
-
-@pytest.mark.parametrize("bad", BAD, ids=[b.path + "=" + repr(b.value) for b in BAD])
+@pytest.mark.parametrize("bad", BAD, ids=BAD_IDS)
 def test_every_validation_rule_through_the_cli(tmp_path, bad):
     path, value, field, rule = bad[:4]
     doc = copy.deepcopy(study_doc())
-    _set(doc, path, value)
+    set_field(doc, path, value)
     cfg = write(tmp_path, doc)
     out = tmp_path / "out"
     res = runner.invoke(app, ["run", str(cfg), "--out", str(out)])
@@ -91,7 +82,7 @@ def test_malformed_configs_never_traceback(tmp_path, case):
     base, path, value = case
     doc = copy.deepcopy(base)
     try:
-        _set(doc, path, value)
+        set_field(doc, path, value)
     except (KeyError, IndexError, TypeError):
         return
     cfg = tmp_path / "h.toml"

@@ -10,29 +10,17 @@ import tracemalloc
 
 import numpy as np
 import pytest
-from conftest import study_doc
 from tomli_w import dumps
-from typer.testing import CliRunner
 
 from bench import sweep
-from bench.cli import app
 from bench.config import ConfigError, load_config, parse_config
 from bench.sweep import WorkUnit, available_cpus, check_memory, run_unit, unit_bytes
 
-runner = CliRunner()
+from .helpers import invoke, study_doc, write
+
 SMALL = study_doc(columns=[80], snr_db=[10.0], realisations=3)
 
 
-def write(path, doc, name="c.toml"):
-    cfg = path / name
-    cfg.write_text(dumps(doc))
-    return cfg
-
-
-def invoke(*args):
-    res = runner.invoke(app, [str(a) for a in args])
-    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
-    return res
 
 
 # ------------------------------------------------------------------ before any directory

@@ -2,14 +2,14 @@
 and tables consistent with their own manifest (regenerate with the project's commands otherwise)."""
 
 import json
-from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from bench.config import load_config
 
-ROOT = Path(__file__).resolve().parents[1]
+from .helpers import ROOT
+
 RUNS = {"fig1": "fig1", "fig1-hz": "fig1-hz", "fig1-10k": "fig1-10k", "methods": "methods",
         "mimo": "mimo", "baselines/smoke": "smoke"}
 

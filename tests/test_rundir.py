@@ -12,30 +12,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import study_doc
-from tomli_w import dumps
-from typer.testing import CliRunner
 
 from bench import pipeline, plotting
-from bench.cli import app
 from bench.config import parse_config
 from bench.store import RunLock, lock_holder
 
-runner = CliRunner()
+from .helpers import invoke, study_doc, write
+
 SMALL = study_doc(columns=[80, 100, 120], snr_db=[10.0], realisations=4)
 TABLES = ["summary.csv", "differences.csv", "trends.csv", "claims.csv"]
 
 
-def write(path, doc, name="c.toml"):
-    cfg = path / name
-    cfg.write_text(dumps(doc))
-    return cfg
-
-
-def invoke(*args):
-    res = runner.invoke(app, [str(a) for a in args])
-    assert res.exception is None or isinstance(res.exception, SystemExit), repr(res.exception)
-    return res
 
 
 def snapshot(root):

@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
-from conftest import note_signal
 
 from bench.signals import standard_noise
+
+from .helpers import note_signal
 
 
 def test_clean_signal_closed_form():

@@ -1,9 +1,10 @@
 import dataclasses
 
 import numpy as np
-from plain_reference import estimate_one
 
 from bench.sweep import plan, run_sweep
+
+from .plain_reference import estimate_one
 
 
 def plain_study(cfg):

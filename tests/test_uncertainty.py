@@ -14,12 +14,13 @@ under heavy tails, stated in :mod:`bench.stats`.
 
 import numpy as np
 import pytest
-from conftest import study_doc
 from scipy import stats
 
 from bench.config import parse_config
 from bench.stats import differences_table, summary_table, trends_table
 from bench.sweep import SweepResult, run_sweep
+
+from .helpers import study_doc
 
 BLOCKS, PER = 60, 50
 
