@@ -272,16 +272,18 @@ def pyyeti_era(y: np.ndarray, *, columns: int, order: int, dt: float) -> np.ndar
     if order % 2:
         raise ValueError(f"order={order}: pyyeti-era needs an even order (pyYeti keeps an even "
                          "number of singular values)")
-    from pyyeti.era import ERA
+    with np.printoptions():  # pyYeti's modules set numpy's legacy printing on first import
+        from pyyeti.era import ERA
 
     rows = y.shape[1] - columns
     sr = 1.0 / dt
     everything = (-np.inf, np.inf)
 
     def solve(record):
-        fit = ERA(record, sr, svd_tol=order, alpha=rows, beta=columns, auto=True, verbose=False,
-                  show_plot=False, all_lower_limits=-np.inf, damp_range=everything,
-                  freq_range=everything)
+        with np.printoptions():  # as above, for what pyYeti imports while it runs
+            fit = ERA(record, sr, svd_tol=order, alpha=rows, beta=columns, auto=True,
+                      verbose=False, show_plot=False, all_lower_limits=-np.inf,
+                      damp_range=everything, freq_range=everything)
         return fit.eigs
 
     return _per_record(y, order, solve, (np.linalg.LinAlgError, ValueError, RuntimeError))

@@ -136,16 +136,17 @@ print((time.perf_counter() - t0) / runs)
 """
 
 
-def _independent(cfg: Config, copies: int, runs: int) -> float:
+def _independent(cfg: Config, copies: int, runs: int, lead: float = 3.0) -> float:
     """Seconds per study when ``copies`` independent one-process fast runs share the machine.
 
     Each copy is its own Python process (no joblib, nothing shared), warms up on the
     costliest unit, waits for a common start time and then runs the study ``runs`` times.
     ``one-process time / this`` is the machine's capacity for ``copies`` simultaneous
-    workers, the ceiling for the speed-up of ``copies`` workers over one.
+    workers, the ceiling for the speed-up of ``copies`` workers over one. ``lead`` (s): the
+    common start is that long after the processes are started.
     """
     warm = _costliest_unit(cfg)
-    start = time.time() + 3.0  # after the imports and the warm-up unit
+    start = time.time() + lead  # after the imports and the warm-up unit
     procs = [subprocess.Popen([sys.executable, "-c", _INDEPENDENT_SCRIPT,
                                json.dumps(cfg.to_dict()), json.dumps(warm.to_dict()),
                                str(runs), repr(start)],
@@ -160,7 +161,7 @@ def _independent(cfg: Config, copies: int, runs: int) -> float:
 
 
 def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
-               min_seconds: float = 10.0) -> list[dict]:
+               min_seconds: float = 10.0, lead: float = 3.0) -> list[dict]:
     """Loop (1 process) versus fast (1 and 2 workers) on the config's grid.
 
     The variants are timed in turn, ``repeats`` rounds; in each round a variant runs
@@ -171,7 +172,8 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
     ``rounds`` row per round and variant, and the median and range of those ratios on the
     ``throughput`` rows. A fourth variant, ``independent`` (jobs 2), times two independent
     one-process fast runs at once (:func:`_independent`): what this machine gives two
-    simultaneous workers at that moment, against which the two-worker scaling is read.
+    simultaneous workers at that moment, against which the two-worker scaling is read
+    (``lead``: its processes' common start, see :func:`_independent`).
     """
     n = _estimates(config)
     variants = [("loop", 1), ("fast", 1), ("fast", 2), ("independent", 2)]
@@ -184,7 +186,7 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
             log(f"round {rnd + 1}/{repeats}: {alg}, {jobs} worker(s), {n} estimates ...")
             if alg == "independent":  # as many runs per copy as the one-worker sample made
                 k = runs[("fast", 1)][-1]
-                t = _independent(_variant(config, "fast"), jobs, k)
+                t = _independent(_variant(config, "fast"), jobs, k, lead)
             else:
                 res, t, k = _sampled(_variant(config, alg), jobs, min_seconds)
                 results[(alg, jobs)] = res

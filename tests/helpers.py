@@ -11,6 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
+from scipy.optimize import linear_sum_assignment
 from tomli_w import dumps
 from typer.testing import CliRunner
 
@@ -32,6 +34,13 @@ def note_signal(unit: str = "rad/s", samples: int = 200) -> SignalModel:
 def mimo_signal() -> SignalModel:
     """The shipped MIMO study's signal (2 outputs, 2 inputs, two close modes)."""
     return load_config(shipped("mimo")).signal
+
+
+def largest_gap(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest |a_i - b_j| over the pairing of the two pole sets that minimises the total."""
+    d = np.abs(a[:, None] - b[None, :])
+    i, j = linear_sum_assignment(d)
+    return float(d[i, j].max())
 
 
 def study_doc(**sweep) -> dict:

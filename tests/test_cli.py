@@ -158,7 +158,8 @@ def test_dask_backend_needs_a_scheduler(tmp_path):
 
 def test_perf_quick_measures_against_the_plain_loop(tmp_path, monkeypatch):
     # no timing is asserted: the oracle is that the fast path agrees with the plain loop;
-    # without --out it writes into a new temporary directory, never into results/perf
+    # without --out it writes into a new temporary directory, never into results/perf;
+    # --quick takes one round (the rounds' arithmetic: test_perf_rounds_give_the_ratios)
     import tempfile
 
     committed = {p.name: p.stat().st_mtime_ns for p in (ROOT / "results" / "perf").iterdir()}
@@ -173,22 +174,36 @@ def test_perf_quick_measures_against_the_plain_loop(tmp_path, monkeypatch):
 
     monkeypatch.setattr(tempfile, "mkdtemp", mkdtemp)
     monkeypatch.chdir(ROOT)
-    res = runner.invoke(app, ["perf", "--config", str(SMOKE), "--quick", "--no-scaling",
-                              "--repeats", "3"])
+    res = runner.invoke(app, ["perf", "--config", str(SMOKE), "--quick", "--no-scaling"])
     assert res.exit_code == 0, res.output
     assert made == ["mstd-bench-perf-"] and f"written: {tmp_path / 'perf.csv'}" in res.output
     assert {p.name: p.stat().st_mtime_ns for p in (ROOT / "results" / "perf").iterdir()} \
         == committed
     perf = pd.read_csv(tmp_path / "perf.csv")
+    _check_throughput(perf, 1)
+    studies = perf[perf.section == "studies"]
+    assert set(studies.study) == {"methods", "mimo"}
+    assert (studies[studies.variant == "fast"].max_abs_diff_damping < 1e-9).all()
+    mem = perf[perf.section == "memory"]
+    assert len(mem) == 2 and (mem.peak_rss_mib > 0).all()
+    meta = json.loads((tmp_path / "perf.json").read_text())  # provenance beside the table
+    assert meta["versions"]["numpy"] == np.__version__ and meta["repeats"] == 1
+    assert meta["command"] == (f"mstd-bench perf --config {SMOKE} --out {tmp_path} --repeats 1 "
+                               "--quick --no-scaling")
+    assert set(meta["git"]) == {"commit", "dirty"}
+
+
+def _check_throughput(perf: pd.DataFrame, repeats: int) -> None:
+    """The throughput rows of a perf table: the fast path agrees with the plain loop, and each
+    row summarises its variant's rounds (each round's ratios are that round's times divided)."""
     thr = perf[perf.section == "throughput"]
     assert set(zip(thr.variant, thr.jobs, strict=True)) == {("loop", 1), ("fast", 1), ("fast", 2),
                                                             ("independent", 2)}
     fast = thr[thr.variant == "fast"]
     assert (fast.max_abs_diff_damping < 1e-9).all() and (fast.nan_pattern_differences == 0).all()
-    # each round's ratios are that round's times divided, and the throughput rows summarise them
     rounds = perf[perf.section == "rounds"].pivot(index="round", columns=["variant", "jobs"],
                                                   values="seconds")
-    assert list(rounds.index) == [1, 2, 3]
+    assert list(rounds.index) == list(range(1, repeats + 1))
     for (alg, jobs), row in thr.set_index(["variant", "jobs"]).iterrows():
         speedup = rounds[("loop", 1)] / rounds[(alg, jobs)]
         assert row.seconds == pytest.approx(np.median(rounds[(alg, jobs)]), rel=1e-12)
@@ -202,13 +217,20 @@ def test_perf_quick_measures_against_the_plain_loop(tmp_path, monkeypatch):
     per_round = perf[(perf.section == "rounds") & (perf.variant == "fast") & (perf.jobs == 2)]
     assert np.allclose(per_round.round_speedup.to_numpy(),
                        (rounds[("loop", 1)] / rounds[("fast", 2)]).to_numpy(), rtol=1e-12)
-    mem = perf[perf.section == "memory"]
-    assert len(mem) == 2 and (mem.peak_rss_mib > 0).all()
-    meta = json.loads((tmp_path / "perf.json").read_text())  # provenance beside the table
-    assert meta["versions"]["numpy"] == np.__version__ and meta["repeats"] == 3
-    assert meta["command"] == (f"mstd-bench perf --config {SMOKE} --out {tmp_path} --repeats 3 "
-                               "--quick --no-scaling")
-    assert set(meta["git"]) == {"commit", "dirty"}
+
+
+def test_perf_rounds_give_the_ratios():
+    """Three interleaved rounds on a one-point grid: medians and ranges of the per-round
+    ratios (three rounds, so that a median is not a mean and the range is not one value)."""
+    import dataclasses
+
+    from bench import perf
+
+    cfg = load_config(SMOKE)
+    cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, columns=(100,),
+                                                              realisations=4))
+    rows = perf.throughput(cfg, lambda _: None, repeats=3, min_seconds=0.0, lead=0.0)
+    _check_throughput(perf.table(rows), 3)
 
 
 def test_perf_checks_its_out_before_it_runs(tmp_path):

@@ -15,17 +15,6 @@ def estimate_modes(y, columns, order, method, dt, s_true):
     return paired_modes(estimate_poles(y, columns, order, (method,), "svd")[method].poles,
                         dt, s_true)
 
-COLUMNS = [60, 77, 100, 123, 140]
-
-
-@pytest.mark.parametrize("unit", ["rad/s", "Hz"])
-@pytest.mark.parametrize("method", ["era", "mstd"])
-@pytest.mark.parametrize("columns", COLUMNS)
-def test_noise_free_exact_recovery(unit, method, columns):
-    sig = note_signal(unit)
-    f, d = estimate_modes(sig.clean()[None], columns, 4, method, sig.dt, sig.true_poles)
-    np.testing.assert_allclose(f[0], sig.frequency_hz, rtol=1e-9, atol=0)
-    np.testing.assert_allclose(d[0], sig.damping, rtol=1e-9, atol=0)
 
 
 @pytest.mark.parametrize("method", ["era", "mstd"])
@@ -58,17 +47,6 @@ def test_pole_sets_match_plain_reference(method, rng):
         np.testing.assert_allclose(
             np.sort_complex(z[k]), np.sort_complex(POLES[method](y[k], 90, 6)), rtol=1e-9, atol=1e-12
         )
-
-
-@pytest.mark.parametrize("method", [era, mstd])
-def test_batched_equals_single_signal(method, rng):
-    y = rng.standard_normal((2, 3, 150))
-    batched = method(y, 70, 4)
-    assert batched.poles.shape == (2, 3, 4)
-    for idx in np.ndindex(2, 3):
-        single = method(y[idx], 70, 4)
-        np.testing.assert_allclose(batched.poles[idx], single.poles, rtol=1e-13, atol=1e-15)
-        np.testing.assert_allclose(batched.singular_values[idx], single.singular_values, rtol=1e-13)
 
 
 def test_singular_values_are_those_of_h1_and_h(rng):

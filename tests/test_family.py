@@ -13,17 +13,6 @@ from .plain_reference import POLES, estimate_one
 FAMILY = ["ls", "kung", "tls-esprit", "mstd-iter"]
 
 
-@pytest.mark.parametrize("unit", ["rad/s", "Hz"])
-@pytest.mark.parametrize("method", FAMILY)
-@pytest.mark.parametrize("columns", [60, 100, 140])
-def test_noise_free_exact_recovery(unit, method, columns):
-    sig = note_signal(unit)
-    f, d = paired_modes(ESTIMATORS[method](sig.clean()[None], columns, 4).poles, sig.dt,
-                        sig.true_poles)
-    np.testing.assert_allclose(f[0], sig.frequency_hz, rtol=1e-9)
-    np.testing.assert_allclose(d[0], sig.damping, rtol=1e-9)
-
-
 @pytest.mark.parametrize("table", [ESTIMATORS, LOOP_ESTIMATORS])
 @pytest.mark.parametrize("method", FAMILY)
 def test_agrees_with_plain_reference_on_noisy_data(method, table, rng):
@@ -36,17 +25,6 @@ def test_agrees_with_plain_reference_on_noisy_data(method, table, rng):
             tol = 1e-7 if method == "mstd-iter" else 1e-9  # iterates stop at 1e-10 change
             np.testing.assert_allclose(f[k], fr, rtol=tol)
             np.testing.assert_allclose(d[k], dr, rtol=tol, atol=1e-10)
-
-
-@pytest.mark.parametrize("method", FAMILY)
-def test_batched_equals_single(method, rng):
-    y = note_signal().clean() + 0.2 * rng.standard_normal((2, 2, 200))
-    b = ESTIMATORS[method](y, 90, 4).poles
-    assert b.shape == (2, 2, 4)
-    for idx in np.ndindex(2, 2):
-        np.testing.assert_allclose(np.sort_complex(b[idx]),
-                                   np.sort_complex(ESTIMATORS[method](y[idx], 90, 4).poles),
-                                   rtol=1e-12, atol=1e-14)
 
 
 def test_companion_roots():

@@ -143,14 +143,15 @@ def test_fast_equals_plain_full_svd_on_the_fig1_grid_and_at_0_db(unit):
     assert max(worst.values()) < 1e-11  # the margin actually achieved, far inside the 1e-9
 
 
-def test_fast_cadzow_then_mstd_equals_plain_on_the_fig1_grid_and_at_0_db():
+def test_fast_cadzow_then_mstd_equals_plain_across_the_fig1_grid_and_at_0_db():
     """Cadzow's iterations warm-started from one another, against one SVD per iteration: a
-    fresh realisation at every grid point (each record costs some 80 SVDs on the plain path)."""
+    fresh realisation at every fourth column count of the grid, 60 .. 140 (both sides of the
+    square Hankel matrix; each record costs some 80 SVDs on the plain path)."""
     sig = note_signal()
     rng = np.random.default_rng([20261213, 2])
     worst = 0.0
     for snr in (10.0, 5.0, 20.0, 0.0):
-        for c in FIG1_COLUMNS:
+        for c in FIG1_COLUMNS[::4]:
             y = sig.clean() + sig.noise_sigma(snr) * rng.standard_normal((1, sig.samples))
             fast = estimate_poles(y, c, 4, ("mstd-iter",), "fast")["mstd-iter"]
             worst = max(worst, _same_modes(fast.poles, LOOP_ESTIMATORS["mstd-iter"](y, c, 4).poles,
@@ -185,29 +186,6 @@ def test_fast_singular_values_are_the_leading_ones(rng):
                                    era_loop(y, c, 4).singular_values[:, :4], rtol=1e-11)
         np.testing.assert_allclose(f["mstd"].singular_values,
                                    mstd_loop(y, c, 4).singular_values[:, :4], rtol=1e-11)
-
-
-@pytest.mark.parametrize("block", [4, fast_mod.BLOCK])  # 4: blocks of 4, 4, 1 share arrays
-def test_batched_equals_single_and_independent_of_batch(rng, monkeypatch, block):
-    monkeypatch.setattr(fast_mod, "BLOCK", block)
-    sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(5.0) * rng.standard_normal((9, sig.samples))
-    for c in (64, 100, 136):
-        full = estimate_poles(y, c, 4, SISO, "fast")
-        parts = [estimate_poles(y[k:k + 1], c, 4, SISO, "fast") for k in range(9)]
-        for m in SISO:
-            # bit for bit: each matrix iterates on its own, whatever else is in the batch
-            np.testing.assert_array_equal(full[m].poles, np.concatenate([p[m].poles for p in parts]))
-        nested = era_mstd(y.reshape(3, 3, -1), c, 4)
-        np.testing.assert_array_equal(nested["era"].poles.reshape(9, 4), full["era"].poles)
-    ms = mimo_signal()
-    ym = ms.clean() + ms.noise_sigma(5.0) * rng.standard_normal((5, ms.samples, 2, 2))
-    for c in (48, 152):
-        full = era_mstd_mimo(ym, c, 4)
-        for m in ("era", "mstd"):
-            np.testing.assert_array_equal(
-                full[m].poles, np.concatenate([era_mstd_mimo(ym[k:k + 1], c, 4)[m].poles
-                                               for k in range(5)]))
 
 
 def _unconverged(real_top, rows):

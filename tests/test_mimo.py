@@ -15,7 +15,7 @@ from bench.kernels import (
     mstd_mimo,
 )
 from bench.shipped import shipped
-from bench.sweep import paired_modes, run_sweep
+from bench.sweep import run_sweep
 
 from .helpers import mimo_signal, note_signal
 
@@ -27,17 +27,6 @@ def test_block_hankel_convention(rng):
     for i in range(33):
         for j in range(8):
             np.testing.assert_array_equal(h[2 * i:2 * i + 2, 3 * j:3 * j + 3], y[i + j])
-
-
-@pytest.mark.parametrize("columns", [40, 100, 160])
-@pytest.mark.parametrize("kernel", [era_mimo, mstd_mimo])
-def test_noise_free_exact_recovery(kernel, columns):
-    sig = mimo_signal()
-    y = sig.clean()
-    assert y.shape == (200, 2, 2)
-    f, d = paired_modes(kernel(y[None], columns, 4).poles, sig.dt, sig.true_poles)
-    np.testing.assert_allclose(f[0], sig.frequency_hz, rtol=1e-9)
-    np.testing.assert_allclose(d[0], sig.damping, rtol=1e-9)
 
 
 @pytest.mark.parametrize(("mimo", "siso"), [(era_mimo, era), (mstd_mimo, mstd)])

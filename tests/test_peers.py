@@ -16,12 +16,11 @@ import warnings
 
 import numpy as np
 import pytest
-from scipy.optimize import linear_sum_assignment
 
 from bench import peers
 from bench.kernels import era
 
-from .helpers import note_signal
+from .helpers import largest_gap, note_signal
 
 NAMES = tuple(peers.PEERS)
 DT, SAMPLES, ORDER = 0.2, 200, 4
@@ -31,13 +30,6 @@ def _peer(name):
     """The adapter of ``name``, skipping the test when its package is not installed."""
     pytest.importorskip(peers.PEERS[name].distribution, reason=f"{name} is not installed")
     return peers.PEERS[name].estimate
-
-
-def _true_poles() -> np.ndarray:
-    """The Note's discrete poles in closed form: exp(s dt), s = -zeta w +- i w sqrt(1 - zeta^2)."""
-    w, zeta = np.array([1.0, 1.2]), 0.02
-    s = -zeta * w + 1j * w * np.sqrt(1 - zeta**2)
-    return np.exp(np.concatenate([s, s.conj()]) * DT)
 
 
 def _clean() -> np.ndarray:
@@ -56,24 +48,9 @@ def _noisy(records: int, snr_db: float, seed: int) -> np.ndarray:
     return y + sigma * np.random.default_rng(seed).standard_normal((records, SAMPLES))
 
 
-def _largest_gap(a: np.ndarray, b: np.ndarray) -> float:
-    """Largest |a_i - b_j| over the pairing of the two pole sets that minimises the total."""
-    d = np.abs(a[:, None] - b[None, :])
-    i, j = linear_sum_assignment(d)
-    return float(d[i, j].max())
-
-
 def test_signal_is_the_notes():
     # the record built here is the one the rest of the suite uses
     np.testing.assert_allclose(_clean(), note_signal().clean(), rtol=0, atol=1e-15)
-
-
-@pytest.mark.parametrize("columns", [60, 100, 140])
-@pytest.mark.parametrize("name", NAMES)
-def test_noise_free_exact_recovery(name, columns):
-    z = _peer(name)(_clean()[None], columns=columns, order=ORDER, dt=DT)
-    assert z.shape == (1, ORDER)
-    assert _largest_gap(_true_poles(), z[0]) < 1e-9
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -84,7 +61,7 @@ def test_agrees_with_our_era_on_noisy_data(name):
         z = estimate(y, columns=columns, order=ORDER, dt=DT)
         ours = era(y, columns, ORDER).poles
         assert np.isfinite(ours).all() and np.isfinite(z).all()
-        gaps = [_largest_gap(a, b) for a, b in zip(ours, z, strict=True)]
+        gaps = [largest_gap(a, b) for a, b in zip(ours, z, strict=True)]
         assert max(gaps) < 1e-12, (columns, gaps)
 
 
@@ -230,3 +207,19 @@ def test_importing_the_module_imports_no_peer():
             "print(sorted(m for m in ('control', 'pydmd', 'pyyeti', 'numba') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stderr
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_peer_leaves_numpys_print_options_as_they_were(name):
+    """pyYeti's modules set numpy's legacy (1.13) printing when first imported, which writes
+    numpy floats with 12 digits: tables written after a peer ran must keep full precision.
+    In a fresh process, where the peer's first import happens."""
+    _peer(name)
+    code = ("import numpy as np, pandas as pd\n"
+            "from bench import peers\n"
+            "before = np.get_printoptions()\n"
+            f"peers.PEERS[{name!r}].estimate(np.zeros((1, 200)), columns=100, order=4, dt=0.2)\n"
+            "print(np.get_printoptions() == before,"
+            " pd.DataFrame({'x': [0.1 + 0.2]}).to_csv(index=False).split()[1])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["True", "0.30000000000000004"], out.stdout

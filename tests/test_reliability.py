@@ -112,7 +112,8 @@ def test_garbage_files_never_traceback(tmp_path, text):
 
 # ------------------------------------------------------------------ interruption and resume
 
-SLOW = study_doc(columns=list(range(60, 141, 4)), snr_db=[10.0, 5.0], realisations=120)
+# 21 column counts x 20 units of 3 realisations: long enough to interrupt after 20 units
+SLOW = study_doc(columns=list(range(60, 141, 4)), snr_db=[10.0, 5.0], realisations=60)
 SLOW["run"] = {"jobs": 2, "chunk": 3}
 TABLES = ["summary.csv", "differences.csv", "trends.csv", "claims.csv"]
 
@@ -130,7 +131,7 @@ def uninterrupted(tmp_path_factory):
     return cfg, d / "run"
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
 def test_interrupted_run_resumes_to_identical_tables(uninterrupted, tmp_path, sig):
     cfg, ref = uninterrupted
     out = tmp_path / "run"

@@ -90,9 +90,11 @@ def _mstd_mimo_one(rec, columns, order):
 
 
 def _siso(y, columns, order, one, svd_columns, methods=()) -> PoleEstimate:
-    y = np.atleast_2d(np.asarray(y, dtype=float))
+    y = np.asarray(y, dtype=float)
+    lead = y.shape[:-1]  # the batch axes, kept as the batched kernels keep them
     check_columns(y.shape[-1], columns, order, methods=methods)
-    return _per_row(y, columns, order, one, svd_columns)
+    est = _per_row(y, columns, order, one, svd_columns)
+    return PoleEstimate(est.poles.reshape(*lead, order), est.singular_values.reshape(*lead, -1))
 
 
 def _mimo(y, columns, order, one, block_columns) -> PoleEstimate:
