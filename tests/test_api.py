@@ -34,9 +34,9 @@ def test_every_method_recovers_the_noise_free_modes(method):
     np.testing.assert_allclose(r.frequency_hz, sig.frequency_hz, rtol=1e-8)
 
 
-def test_identify_batch_equals_single(rng):
+def test_identify_batch_equals_single(noisy):
     sig = note_signal()
-    y = sig.clean() + 0.3 * rng.standard_normal((4, 200))
+    y = noisy(sig.clean(), 0.3, 4)
     b = bench.identify(y, dt=0.2, order=4, columns=80, method="mstd")
     assert b.frequency_hz.shape == (4, 2) and b.batch_shape == (4,)
     for k in range(4):

@@ -27,9 +27,9 @@ def test_noise_free_poles_are_exp_s_dt(method):
 
 @pytest.mark.parametrize("method", ["era", "mstd"])
 @pytest.mark.parametrize("snr_db", [10.0, 0.0])
-def test_batched_kernels_match_plain_reference(method, snr_db, rng):
+def test_batched_kernels_match_plain_reference(method, snr_db, noisy):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(snr_db) * rng.standard_normal((12, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(snr_db), 12)
     for columns in (60, 101, 140):
         f, d = estimate_modes(y, columns, 4, method, sig.dt, sig.true_poles)
         for k in range(len(y)):
@@ -39,9 +39,9 @@ def test_batched_kernels_match_plain_reference(method, snr_db, rng):
 
 
 @pytest.mark.parametrize("method", ["era", "mstd"])
-def test_pole_sets_match_plain_reference(method, rng):
+def test_pole_sets_match_plain_reference(method, noisy):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(5.0) * rng.standard_normal((5, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(5.0), 5)
     z = ESTIMATORS[method](y, 90, 6).poles
     for k in range(len(y)):
         np.testing.assert_allclose(

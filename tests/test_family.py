@@ -15,9 +15,9 @@ FAMILY = ["ls", "kung", "tls-esprit", "mstd-iter"]
 
 @pytest.mark.parametrize("table", [ESTIMATORS, LOOP_ESTIMATORS])
 @pytest.mark.parametrize("method", FAMILY)
-def test_agrees_with_plain_reference_on_noisy_data(method, table, rng):
+def test_agrees_with_plain_reference_on_noisy_data(method, table, noisy):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(10.0) * rng.standard_normal((4, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(10.0), 4)
     for c in (70, 120):
         f, d = paired_modes(table[method](y, c, 4).poles, sig.dt, sig.true_poles)
         for k in range(len(y)):

@@ -173,9 +173,9 @@ def test_fast_mimo_equals_plain_full_svd_on_the_mimo_grid():
     assert worst < 1e-11
 
 
-def test_fast_singular_values_are_the_leading_ones(rng):
+def test_fast_singular_values_are_the_leading_ones(noisy):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(10.0) * rng.standard_normal((3, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(10.0), 3)
     for c in (70, 130):
         f = estimate_poles(y, c, 4, SISO, "fast")
         for m in SISO:
@@ -199,9 +199,9 @@ def _unconverged(real_top, rows):
 
 
 @pytest.mark.parametrize("rows", [slice(None), slice(None, None, 2)])  # all, or every other
-def test_unconverged_matrices_fall_back_to_the_plain_svd(rng, monkeypatch, rows):
+def test_unconverged_matrices_fall_back_to_the_plain_svd(noisy, monkeypatch, rows):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(0.0) * rng.standard_normal((5, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(0.0), 5)
     monkeypatch.setattr(fast_mod, "top_eigh", _unconverged(fast_mod.top_eigh, rows))
     picked = np.arange(5)[rows]
     for c in (80, 120):  # column side and row side
@@ -216,7 +216,7 @@ def test_unconverged_matrices_fall_back_to_the_plain_svd(rng, monkeypatch, rows)
                 np.testing.assert_array_equal(got[m].poles[picked], ref[picked])
                 _same_modes(got[m].poles, ref, sig)
     ms = mimo_signal()
-    ym = ms.clean() + ms.noise_sigma(0.0) * rng.standard_normal((5, ms.samples, 2, 2))
+    ym = noisy(ms.clean(), ms.noise_sigma(0.0), 5)
     for c in (60, 140):
         got = era_mstd_mimo(ym, c, 4)
         for m in ("era", "mstd"):
@@ -225,9 +225,9 @@ def test_unconverged_matrices_fall_back_to_the_plain_svd(rng, monkeypatch, rows)
             _same_modes(got[m].poles, ref, ms)
 
 
-def test_one_method_alone(rng):
+def test_one_method_alone(noisy):
     sig = note_signal()
-    y = sig.clean() + 0.2 * rng.standard_normal((4, sig.samples))
+    y = noisy(sig.clean(), 0.2, 4)
     both = era_mstd(y, 90, 4)
     assert set(era_mstd(y, 90, 4, ("mstd",))) == {"mstd"}
     np.testing.assert_array_equal(era_mstd(y, 90, 4, ("era",))["era"].poles, both["era"].poles)
@@ -235,9 +235,9 @@ def test_one_method_alone(rng):
         era_mstd(y, 90, 4, ("ls",))
 
 
-def test_mimo_path_with_one_channel_is_the_scalar_path(rng):
+def test_mimo_path_with_one_channel_is_the_scalar_path(noisy):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(5.0) * rng.standard_normal((4, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(5.0), 4)
     for c in (70, 130):
         a, b = era_mstd_mimo(y[..., None, None], c, 4), era_mstd(y, c, 4)
         for m in ("era", "mstd"):
@@ -255,10 +255,10 @@ def test_block_hankel_gram_is_the_product_of_the_block_hankel_matrix(rng, p, q, 
     np.testing.assert_allclose(row, h @ np.swapaxes(h, 1, 2), rtol=0, atol=1e-12)
 
 
-def test_row_side_products_are_those_of_the_right_singular_vectors(rng):
+def test_row_side_products_are_those_of_the_right_singular_vectors(noisy):
     # oracle: S2 = V from a full SVD of the Hankel matrix, products formed explicitly
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(10.0) * rng.standard_normal((3, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(10.0), 3)
     columns, order = 120, 4  # r = N - c = 80 < c + 1: the row side
     rows = y.shape[-1] - columns
     u, s, vt = np.linalg.svd(hankel(y, columns), full_matrices=False)
@@ -269,7 +269,7 @@ def test_row_side_products_are_those_of_the_right_singular_vectors(rng):
     np.testing.assert_allclose(g21, np.swapaxes(v[:, 1:], 1, 2) @ v[:, :-1], rtol=0, atol=1e-12)
     np.testing.assert_allclose(gl, v[:, -1], rtol=0, atol=1e-12)
     # the block case: 2 outputs, 2 inputs, row side
-    ym = mimo_signal().clean() + 0.1 * rng.standard_normal((2, 200, 2, 2))
+    ym = noisy(mimo_signal().clean(), 0.1, 2)
     c, r = 140, 60
     h = block_hankel(ym, c)
     u, s, vt = np.linalg.svd(h, full_matrices=False)
@@ -376,9 +376,9 @@ def test_top_eigh_prefiltered_warm_start_gives_the_same_subspace(rng):
                                    atol=1e-11)
 
 
-def test_cadzow_fast_takes_the_same_iterations_as_the_plain_svd(rng):
+def test_cadzow_fast_takes_the_same_iterations_as_the_plain_svd(noisy):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(5.0) * rng.standard_normal((6, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(5.0), 6)
     for c in (70, 130):
         den, its = cadzow_fast(y, c, 4)
         ref, ref_its = cadzow(y, c, 4)

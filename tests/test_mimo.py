@@ -30,8 +30,8 @@ def test_block_hankel_convention(rng):
 
 
 @pytest.mark.parametrize(("mimo", "siso"), [(era_mimo, era), (mstd_mimo, mstd)])
-def test_siso_case_equals_siso_kernels(mimo, siso, rng):
-    y = note_signal().clean() + 0.3 * rng.standard_normal((5, 200))
+def test_siso_case_equals_siso_kernels(mimo, siso, noisy):
+    y = noisy(note_signal().clean(), 0.3, 5)
     for c in (60, 100, 140):
         a, b = mimo(y[..., None, None], c, 4), siso(y, c, 4)
         np.testing.assert_allclose(np.sort_complex(a.poles), np.sort_complex(b.poles),

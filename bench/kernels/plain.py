@@ -94,7 +94,8 @@ def _siso(y, columns, order, one, svd_columns, methods=()) -> PoleEstimate:
     lead = y.shape[:-1]  # the batch axes, kept as the batched kernels keep them
     check_columns(y.shape[-1], columns, order, methods=methods)
     est = _per_row(y, columns, order, one, svd_columns)
-    return PoleEstimate(est.poles.reshape(*lead, order), est.singular_values.reshape(*lead, -1))
+    return PoleEstimate(est.poles.reshape(*lead, order),
+                        est.singular_values.reshape(*lead, est.singular_values.shape[-1]))
 
 
 def _mimo(y, columns, order, one, block_columns) -> PoleEstimate:
