@@ -209,17 +209,18 @@ def test_importing_the_module_imports_no_peer():
     assert out.stdout.strip() == "[]", out.stderr
 
 
-@pytest.mark.parametrize("name", NAMES)
-def test_a_peer_leaves_numpys_print_options_as_they_were(name):
+def test_the_peers_leave_numpys_print_options_as_they_were():
     """pyYeti's modules set numpy's legacy (1.13) printing when first imported, which writes
     numpy floats with 12 digits: tables written after a peer ran must keep full precision.
-    In a fresh process, where the peer's first import happens."""
-    _peer(name)
+    In a fresh process, where each installed peer's first import happens."""
+    names = [n for n in NAMES if peers.available(n)]
     code = ("import numpy as np, pandas as pd\n"
             "from bench import peers\n"
             "before = np.get_printoptions()\n"
-            f"peers.PEERS[{name!r}].estimate(np.zeros((1, 200)), columns=100, order=4, dt=0.2)\n"
-            "print(np.get_printoptions() == before,"
+            f"for name in {names!r}:\n"
+            "    peers.PEERS[name].estimate(np.zeros((1, 200)), columns=100, order=4, dt=0.2)\n"
+            "    print(name, np.get_printoptions() == before,"
             " pd.DataFrame({'x': [0.1 + 0.2]}).to_csv(index=False).split()[1])\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["True", "0.30000000000000004"], out.stdout
+    assert out.stdout.split() == [w for n in names for w in (n, "True", "0.30000000000000004")], \
+        out.stdout

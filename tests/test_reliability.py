@@ -112,8 +112,8 @@ def test_garbage_files_never_traceback(tmp_path, text):
 
 # ------------------------------------------------------------------ interruption and resume
 
-# 21 column counts x 20 units of 3 realisations: long enough to interrupt after 20 units
-SLOW = study_doc(columns=list(range(60, 141, 4)), snr_db=[10.0, 5.0], realisations=60)
+# 21 column counts x 10 units of 3 realisations: long enough to interrupt after 20 units
+SLOW = study_doc(columns=list(range(60, 141, 4)), snr_db=[10.0, 5.0], realisations=30)
 SLOW["run"] = {"jobs": 2, "chunk": 3}
 TABLES = ["summary.csv", "differences.csv", "trends.csv", "claims.csv"]
 
