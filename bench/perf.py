@@ -126,9 +126,10 @@ import json, sys, time
 from bench.config import parse_config
 from bench.sweep import run_sweep
 cfg, warm = (parse_config(json.loads(a)) for a in sys.argv[1:3])
-runs, start = int(sys.argv[3]), float(sys.argv[4])
+runs = int(sys.argv[3])
 run_sweep(warm, jobs=1)
-time.sleep(max(0.0, start - time.time()))
+print("ready", flush=True)
+sys.stdin.readline()  # the common start
 t0 = time.perf_counter()
 for _ in range(runs):
     run_sweep(cfg, jobs=1)
@@ -136,21 +137,25 @@ print((time.perf_counter() - t0) / runs)
 """
 
 
-def _independent(cfg: Config, copies: int, runs: int, lead: float = 3.0) -> float:
+def _independent(cfg: Config, copies: int, runs: int) -> float:
     """Seconds per study when ``copies`` independent one-process fast runs share the machine.
 
     Each copy is its own Python process (no joblib, nothing shared), warms up on the
-    costliest unit, waits for a common start time and then runs the study ``runs`` times.
+    costliest unit, waits for the common start (given once every copy is ready) and then
+    runs the study ``runs`` times.
     ``one-process time / this`` is the machine's capacity for ``copies`` simultaneous
-    workers, the ceiling for the speed-up of ``copies`` workers over one. ``lead`` (s): the
-    common start is that long after the processes are started.
+    workers, the ceiling for the speed-up of ``copies`` workers over one.
     """
     warm = _costliest_unit(cfg)
-    start = time.time() + lead  # after the imports and the warm-up unit
     procs = [subprocess.Popen([sys.executable, "-c", _INDEPENDENT_SCRIPT,
-                               json.dumps(cfg.to_dict()), json.dumps(warm.to_dict()),
-                               str(runs), repr(start)],
-                              stdout=subprocess.PIPE, text=True) for _ in range(copies)]
+                               json.dumps(cfg.to_dict()), json.dumps(warm.to_dict()), str(runs)],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+             for _ in range(copies)]
+    for p in procs:  # after its imports and the warm-up unit
+        p.stdout.readline()
+    for p in procs:
+        p.stdin.write("go\n")
+        p.stdin.flush()
     per_run = []
     for p in procs:
         out, _ = p.communicate()
@@ -161,7 +166,7 @@ def _independent(cfg: Config, copies: int, runs: int, lead: float = 3.0) -> floa
 
 
 def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
-               min_seconds: float = 10.0, lead: float = 3.0) -> list[dict]:
+               min_seconds: float = 10.0) -> list[dict]:
     """Loop (1 process) versus fast (1 and 2 workers) on the config's grid.
 
     The variants are timed in turn, ``repeats`` rounds; in each round a variant runs
@@ -172,8 +177,7 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
     ``rounds`` row per round and variant, and the median and range of those ratios on the
     ``throughput`` rows. A fourth variant, ``independent`` (jobs 2), times two independent
     one-process fast runs at once (:func:`_independent`): what this machine gives two
-    simultaneous workers at that moment, against which the two-worker scaling is read
-    (``lead``: its processes' common start, see :func:`_independent`).
+    simultaneous workers at that moment, against which the two-worker scaling is read.
     """
     n = _estimates(config)
     variants = [("loop", 1), ("fast", 1), ("fast", 2), ("independent", 2)]
@@ -186,7 +190,7 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
             log(f"round {rnd + 1}/{repeats}: {alg}, {jobs} worker(s), {n} estimates ...")
             if alg == "independent":  # as many runs per copy as the one-worker sample made
                 k = runs[("fast", 1)][-1]
-                t = _independent(_variant(config, "fast"), jobs, k, lead)
+                t = _independent(_variant(config, "fast"), jobs, k)
             else:
                 res, t, k = _sampled(_variant(config, alg), jobs, min_seconds)
                 results[(alg, jobs)] = res

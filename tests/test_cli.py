@@ -229,7 +229,7 @@ def test_perf_rounds_give_the_ratios():
     cfg = load_config(SMOKE)
     cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, columns=(100,),
                                                               realisations=4))
-    rows = perf.throughput(cfg, lambda _: None, repeats=3, min_seconds=0.0, lead=0.0)
+    rows = perf.throughput(cfg, lambda _: None, repeats=3, min_seconds=0.0)
     _check_throughput(perf.table(rows), 3)
 
 

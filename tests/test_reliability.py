@@ -16,6 +16,7 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 from tomli_w import dumps
 
+from bench import pipeline
 from bench.cli import app
 
 from .helpers import BAD, BAD_IDS, runner, set_field, shown, study_doc, write
@@ -78,7 +79,11 @@ def _mutations():
 @example(case=(_BASE, "signal.dt", 2.2250738585e-313))
 @example(case=(_BASE, "signal.modes.1.frequency", 1e-200))  # and a singular Fisher matrix
 @example(case=(_BASE, "signal.modes.0.amplitude", 1e200))  # its mean square overflows
-def test_malformed_configs_never_traceback(tmp_path, case):
+def test_malformed_configs_never_traceback(tmp_path, monkeypatch, case):
+    # the valid documents' figures drawn as PNG only: the PDF copy of the same figure is the
+    # costliest step of such a run and reads nothing a mutated config can change (every other
+    # run of the suite writes both formats)
+    monkeypatch.setattr(pipeline, "FORMATS", ("png",))
     base, path, value = case
     doc = copy.deepcopy(base)
     try:
