@@ -27,8 +27,10 @@ differences' 0.98-1.03. The 95 % coverage is pooled over a table's rows (800 x 3
 tails at n of 20-40 are a little heavier than Student's; a standard error 10 % too small would
 lose another 2.5 points and leave the band 93-97 %.
 
-Cost: 32,000 realisations on a 2 x 2 grid of tiny Hankel matrices (plain SVD) and 800 pairs of
-tables, about 12 s on one core.
+Cost: 32,000 realisations on a 2 x 2 grid of tiny Hankel matrices (batched SVD; the fast path,
+which works in blocks of 32 records, is no faster on matrices this small) and 800 pairs of tables:
+about 10 s on one core, so the sweep runs on two workers (identical results, about half the time
+where the second core is free).
 """
 
 import numpy as np
@@ -56,7 +58,9 @@ def _doc(realisations: int) -> dict:
 
 @pytest.fixture(scope="module")
 def blocks():
-    res = run_sweep(parse_config(_doc(BLOCKS * PER)), jobs=1)
+    doc = _doc(BLOCKS * PER)
+    doc["run"]["chunk"] = BLOCKS * PER // 4  # 8 work units for the two workers
+    res = run_sweep(parse_config(doc), jobs=2)
     one = parse_config(_doc(PER))
     diffs, trends = [], []
     for b in range(BLOCKS):
