@@ -126,9 +126,10 @@ import json, sys, time
 from bench.config import parse_config
 from bench.sweep import run_sweep
 cfg, warm = (parse_config(json.loads(a)) for a in sys.argv[1:3])
-runs, start = int(sys.argv[3]), float(sys.argv[4])
+runs = int(sys.argv[3])
 run_sweep(warm, jobs=1)
-time.sleep(max(0.0, start - time.time()))
+print("ready", flush=True)
+sys.stdin.readline()  # the common start
 t0 = time.perf_counter()
 for _ in range(runs):
     run_sweep(cfg, jobs=1)
@@ -140,16 +141,21 @@ def _independent(cfg: Config, copies: int, runs: int) -> float:
     """Seconds per study when ``copies`` independent one-process fast runs share the machine.
 
     Each copy is its own Python process (no joblib, nothing shared), warms up on the
-    costliest unit, waits for a common start time and then runs the study ``runs`` times.
+    costliest unit, waits for the common start (given once every copy is ready) and then
+    runs the study ``runs`` times.
     ``one-process time / this`` is the machine's capacity for ``copies`` simultaneous
     workers, the ceiling for the speed-up of ``copies`` workers over one.
     """
     warm = _costliest_unit(cfg)
-    start = time.time() + 3.0  # after the imports and the warm-up unit
     procs = [subprocess.Popen([sys.executable, "-c", _INDEPENDENT_SCRIPT,
-                               json.dumps(cfg.to_dict()), json.dumps(warm.to_dict()),
-                               str(runs), repr(start)],
-                              stdout=subprocess.PIPE, text=True) for _ in range(copies)]
+                               json.dumps(cfg.to_dict()), json.dumps(warm.to_dict()), str(runs)],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+             for _ in range(copies)]
+    for p in procs:  # after its imports and the warm-up unit
+        p.stdout.readline()
+    for p in procs:
+        p.stdin.write("go\n")
+        p.stdin.flush()
     per_run = []
     for p in procs:
         out, _ = p.communicate()

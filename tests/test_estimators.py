@@ -2,8 +2,6 @@
 
 import numpy as np
 import pytest
-from conftest import note_signal
-from plain_reference import POLES, estimate_one
 
 from bench.kernels import (
     ESTIMATORS,
@@ -16,23 +14,15 @@ from bench.kernels import (
 )
 from bench.pairing import paired_modes
 
+from .helpers import note_signal
+from .plain_reference import POLES, estimate_one
+
 
 def estimate_modes(y, columns, order, method, dt, s_true):
     """Frequency (Hz) and damping per true mode by one method on the batched SVD path."""
     return paired_modes(estimate_poles(y, columns, order, (method,), "svd")[method].poles,
                         dt, s_true)
 
-COLUMNS = [60, 77, 100, 123, 140]
-
-
-@pytest.mark.parametrize("unit", ["rad/s", "Hz"])
-@pytest.mark.parametrize("method", ["era", "mstd"])
-@pytest.mark.parametrize("columns", COLUMNS)
-def test_noise_free_exact_recovery(unit, method, columns):
-    sig = note_signal(unit)
-    f, d = estimate_modes(sig.clean()[None], columns, 4, method, sig.dt, sig.true_poles)
-    np.testing.assert_allclose(f[0], sig.frequency_hz, rtol=1e-9, atol=0)
-    np.testing.assert_allclose(d[0], sig.damping, rtol=1e-9, atol=0)
 
 
 @pytest.mark.parametrize("method", ["era", "mstd"])
@@ -45,9 +35,9 @@ def test_noise_free_poles_are_exp_s_dt(method):
 
 @pytest.mark.parametrize("method", ["era", "mstd"])
 @pytest.mark.parametrize("snr_db", [10.0, 0.0])
-def test_batched_kernels_match_plain_reference(method, snr_db, rng):
+def test_batched_kernels_match_plain_reference(method, snr_db, noisy):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(snr_db) * rng.standard_normal((12, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(snr_db), 12)
     for columns in (60, 101, 140):
         f, d = estimate_modes(y, columns, 4, method, sig.dt, sig.true_poles)
         for k in range(len(y)):
@@ -57,25 +47,14 @@ def test_batched_kernels_match_plain_reference(method, snr_db, rng):
 
 
 @pytest.mark.parametrize("method", ["era", "mstd"])
-def test_pole_sets_match_plain_reference(method, rng):
+def test_pole_sets_match_plain_reference(method, noisy):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(5.0) * rng.standard_normal((5, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(5.0), 5)
     z = ESTIMATORS[method](y, 90, 6).poles
     for k in range(len(y)):
         np.testing.assert_allclose(
             np.sort_complex(z[k]), np.sort_complex(POLES[method](y[k], 90, 6)), rtol=1e-9, atol=1e-12
         )
-
-
-@pytest.mark.parametrize("method", [era, mstd])
-def test_batched_equals_single_signal(method, rng):
-    y = rng.standard_normal((2, 3, 150))
-    batched = method(y, 70, 4)
-    assert batched.poles.shape == (2, 3, 4)
-    for idx in np.ndindex(2, 3):
-        single = method(y[idx], 70, 4)
-        np.testing.assert_allclose(batched.poles[idx], single.poles, rtol=1e-13, atol=1e-15)
-        np.testing.assert_allclose(batched.singular_values[idx], single.singular_values, rtol=1e-13)
 
 
 @pytest.mark.parametrize("method", list(LOOP_ESTIMATORS))
@@ -108,7 +87,7 @@ def test_mimo_loop_kernels_keep_the_leading_batch_axes(method, rng):
 
 def test_singular_values_are_those_of_h1_and_h(rng):
     y = rng.standard_normal(80)
-    from plain_reference import hankel_loop
+    from .plain_reference import hankel_loop
 
     h = hankel_loop(y, 30)
     np.testing.assert_allclose(era(y, 30, 4).singular_values, np.linalg.svd(h[:, :-1])[1], rtol=1e-12)

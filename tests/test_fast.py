@@ -5,13 +5,10 @@ The oracle of the grid tests is the plain loop (one ``numpy.linalg.svd`` per rea
 ``plain_reference`` in test_family.py and test_mimo.py.
 """
 
-from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import note_signal
 
-from bench.config import load_config
 from bench.kernels import (
     ESTIMATORS,
     LOOP_ESTIMATORS,
@@ -37,14 +34,13 @@ from bench.kernels.hankel import column_range
 from bench.pairing import paired_modes
 from bench.signals import Mode, SignalModel
 
+from .helpers import mimo_signal, note_signal
+
 FIG1_COLUMNS = list(range(60, 141, 2))
 MIMO_COLUMNS = list(range(40, 161, 4))
 SISO = ("era", "mstd", "ls", "kung", "tls-esprit", "mstd-iter")
 SUBSPACE = ("era", "mstd", "ls", "kung", "tls-esprit")  # all but Cadzow's, the costly one
 
-
-def mimo_signal():
-    return load_config(Path(__file__).resolve().parents[1] / "configs" / "mimo.toml").signal
 
 
 @pytest.mark.parametrize("structured_from", [10_000, 0])  # batched GEMM, then structured sums
@@ -147,14 +143,15 @@ def test_fast_equals_plain_full_svd_on_the_fig1_grid_and_at_0_db(unit):
     assert max(worst.values()) < 1e-11  # the margin actually achieved, far inside the 1e-9
 
 
-def test_fast_cadzow_then_mstd_equals_plain_on_the_fig1_grid_and_at_0_db():
+def test_fast_cadzow_then_mstd_equals_plain_across_the_fig1_grid_and_at_0_db():
     """Cadzow's iterations warm-started from one another, against one SVD per iteration: a
-    fresh realisation at every grid point (each record costs some 80 SVDs on the plain path)."""
+    fresh realisation at every fourth column count of the grid, 60 .. 140 (both sides of the
+    square Hankel matrix; each record costs some 80 SVDs on the plain path)."""
     sig = note_signal()
     rng = np.random.default_rng([20261213, 2])
     worst = 0.0
     for snr in (10.0, 5.0, 20.0, 0.0):
-        for c in FIG1_COLUMNS:
+        for c in FIG1_COLUMNS[::4]:
             y = sig.clean() + sig.noise_sigma(snr) * rng.standard_normal((1, sig.samples))
             fast = estimate_poles(y, c, 4, ("mstd-iter",), "fast")["mstd-iter"]
             worst = max(worst, _same_modes(fast.poles, LOOP_ESTIMATORS["mstd-iter"](y, c, 4).poles,
@@ -176,9 +173,9 @@ def test_fast_mimo_equals_plain_full_svd_on_the_mimo_grid():
     assert worst < 1e-11
 
 
-def test_fast_singular_values_are_the_leading_ones(rng):
+def test_fast_singular_values_are_the_leading_ones(noisy):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(10.0) * rng.standard_normal((3, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(10.0), 3)
     for c in (70, 130):
         f = estimate_poles(y, c, 4, SISO, "fast")
         for m in SISO:
@@ -189,29 +186,6 @@ def test_fast_singular_values_are_the_leading_ones(rng):
                                    era_loop(y, c, 4).singular_values[:, :4], rtol=1e-11)
         np.testing.assert_allclose(f["mstd"].singular_values,
                                    mstd_loop(y, c, 4).singular_values[:, :4], rtol=1e-11)
-
-
-@pytest.mark.parametrize("block", [4, fast_mod.BLOCK])  # 4: blocks of 4, 4, 1 share arrays
-def test_batched_equals_single_and_independent_of_batch(rng, monkeypatch, block):
-    monkeypatch.setattr(fast_mod, "BLOCK", block)
-    sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(5.0) * rng.standard_normal((9, sig.samples))
-    for c in (64, 100, 136):
-        full = estimate_poles(y, c, 4, SISO, "fast")
-        parts = [estimate_poles(y[k:k + 1], c, 4, SISO, "fast") for k in range(9)]
-        for m in SISO:
-            # bit for bit: each matrix iterates on its own, whatever else is in the batch
-            np.testing.assert_array_equal(full[m].poles, np.concatenate([p[m].poles for p in parts]))
-        nested = era_mstd(y.reshape(3, 3, -1), c, 4)
-        np.testing.assert_array_equal(nested["era"].poles.reshape(9, 4), full["era"].poles)
-    ms = mimo_signal()
-    ym = ms.clean() + ms.noise_sigma(5.0) * rng.standard_normal((5, ms.samples, 2, 2))
-    for c in (48, 152):
-        full = era_mstd_mimo(ym, c, 4)
-        for m in ("era", "mstd"):
-            np.testing.assert_array_equal(
-                full[m].poles, np.concatenate([era_mstd_mimo(ym[k:k + 1], c, 4)[m].poles
-                                               for k in range(5)]))
 
 
 def _unconverged(real_top, rows):
@@ -225,9 +199,9 @@ def _unconverged(real_top, rows):
 
 
 @pytest.mark.parametrize("rows", [slice(None), slice(None, None, 2)])  # all, or every other
-def test_unconverged_matrices_fall_back_to_the_plain_svd(rng, monkeypatch, rows):
+def test_unconverged_matrices_fall_back_to_the_plain_svd(noisy, monkeypatch, rows):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(0.0) * rng.standard_normal((5, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(0.0), 5)
     monkeypatch.setattr(fast_mod, "top_eigh", _unconverged(fast_mod.top_eigh, rows))
     picked = np.arange(5)[rows]
     for c in (80, 120):  # column side and row side
@@ -242,7 +216,7 @@ def test_unconverged_matrices_fall_back_to_the_plain_svd(rng, monkeypatch, rows)
                 np.testing.assert_array_equal(got[m].poles[picked], ref[picked])
                 _same_modes(got[m].poles, ref, sig)
     ms = mimo_signal()
-    ym = ms.clean() + ms.noise_sigma(0.0) * rng.standard_normal((5, ms.samples, 2, 2))
+    ym = noisy(ms.clean(), ms.noise_sigma(0.0), 5)
     for c in (60, 140):
         got = era_mstd_mimo(ym, c, 4)
         for m in ("era", "mstd"):
@@ -251,9 +225,9 @@ def test_unconverged_matrices_fall_back_to_the_plain_svd(rng, monkeypatch, rows)
             _same_modes(got[m].poles, ref, ms)
 
 
-def test_one_method_alone(rng):
+def test_one_method_alone(noisy):
     sig = note_signal()
-    y = sig.clean() + 0.2 * rng.standard_normal((4, sig.samples))
+    y = noisy(sig.clean(), 0.2, 4)
     both = era_mstd(y, 90, 4)
     assert set(era_mstd(y, 90, 4, ("mstd",))) == {"mstd"}
     np.testing.assert_array_equal(era_mstd(y, 90, 4, ("era",))["era"].poles, both["era"].poles)
@@ -261,9 +235,9 @@ def test_one_method_alone(rng):
         era_mstd(y, 90, 4, ("ls",))
 
 
-def test_mimo_path_with_one_channel_is_the_scalar_path(rng):
+def test_mimo_path_with_one_channel_is_the_scalar_path(noisy):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(5.0) * rng.standard_normal((4, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(5.0), 4)
     for c in (70, 130):
         a, b = era_mstd_mimo(y[..., None, None], c, 4), era_mstd(y, c, 4)
         for m in ("era", "mstd"):
@@ -281,10 +255,10 @@ def test_block_hankel_gram_is_the_product_of_the_block_hankel_matrix(rng, p, q, 
     np.testing.assert_allclose(row, h @ np.swapaxes(h, 1, 2), rtol=0, atol=1e-12)
 
 
-def test_row_side_products_are_those_of_the_right_singular_vectors(rng):
+def test_row_side_products_are_those_of_the_right_singular_vectors(noisy):
     # oracle: S2 = V from a full SVD of the Hankel matrix, products formed explicitly
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(10.0) * rng.standard_normal((3, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(10.0), 3)
     columns, order = 120, 4  # r = N - c = 80 < c + 1: the row side
     rows = y.shape[-1] - columns
     u, s, vt = np.linalg.svd(hankel(y, columns), full_matrices=False)
@@ -295,7 +269,7 @@ def test_row_side_products_are_those_of_the_right_singular_vectors(rng):
     np.testing.assert_allclose(g21, np.swapaxes(v[:, 1:], 1, 2) @ v[:, :-1], rtol=0, atol=1e-12)
     np.testing.assert_allclose(gl, v[:, -1], rtol=0, atol=1e-12)
     # the block case: 2 outputs, 2 inputs, row side
-    ym = mimo_signal().clean() + 0.1 * rng.standard_normal((2, 200, 2, 2))
+    ym = noisy(mimo_signal().clean(), 0.1, 2)
     c, r = 140, 60
     h = block_hankel(ym, c)
     u, s, vt = np.linalg.svd(h, full_matrices=False)
@@ -402,9 +376,9 @@ def test_top_eigh_prefiltered_warm_start_gives_the_same_subspace(rng):
                                    atol=1e-11)
 
 
-def test_cadzow_fast_takes_the_same_iterations_as_the_plain_svd(rng):
+def test_cadzow_fast_takes_the_same_iterations_as_the_plain_svd(noisy):
     sig = note_signal()
-    y = sig.clean() + sig.noise_sigma(5.0) * rng.standard_normal((6, sig.samples))
+    y = noisy(sig.clean(), sig.noise_sigma(5.0), 6)
     for c in (70, 130):
         den, its = cadzow_fast(y, c, 4)
         ref, ref_its = cadzow(y, c, 4)

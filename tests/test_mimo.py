@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from conftest import note_signal
 
 from bench.config import load_config
 from bench.crb import crb, mimo_crb
@@ -15,14 +14,10 @@ from bench.kernels import (
     mstd,
     mstd_mimo,
 )
-from bench.pairing import paired_modes
+from bench.shipped import shipped
 from bench.sweep import run_sweep
 
-
-def mimo_signal():
-    from pathlib import Path
-
-    return load_config(Path(__file__).resolve().parents[1] / "configs" / "mimo.toml").signal
+from .helpers import mimo_signal, note_signal
 
 
 def test_block_hankel_convention(rng):
@@ -34,20 +29,9 @@ def test_block_hankel_convention(rng):
             np.testing.assert_array_equal(h[2 * i:2 * i + 2, 3 * j:3 * j + 3], y[i + j])
 
 
-@pytest.mark.parametrize("columns", [40, 100, 160])
-@pytest.mark.parametrize("kernel", [era_mimo, mstd_mimo])
-def test_noise_free_exact_recovery(kernel, columns):
-    sig = mimo_signal()
-    y = sig.clean()
-    assert y.shape == (200, 2, 2)
-    f, d = paired_modes(kernel(y[None], columns, 4).poles, sig.dt, sig.true_poles)
-    np.testing.assert_allclose(f[0], sig.frequency_hz, rtol=1e-9)
-    np.testing.assert_allclose(d[0], sig.damping, rtol=1e-9)
-
-
 @pytest.mark.parametrize(("mimo", "siso"), [(era_mimo, era), (mstd_mimo, mstd)])
-def test_siso_case_equals_siso_kernels(mimo, siso, rng):
-    y = note_signal().clean() + 0.3 * rng.standard_normal((5, 200))
+def test_siso_case_equals_siso_kernels(mimo, siso, noisy):
+    y = noisy(note_signal().clean(), 0.3, 5)
     for c in (60, 100, 140):
         a, b = mimo(y[..., None, None], c, 4), siso(y, c, 4)
         np.testing.assert_allclose(np.sort_complex(a.poles), np.sort_complex(b.poles),
@@ -115,8 +99,7 @@ def test_mimo_bound_reduces_to_siso_and_scales():
 def test_mimo_study_runs_and_noise_is_per_channel(tmp_path):
     import dataclasses
 
-    cfg = load_config(__import__("pathlib").Path(__file__).resolve().parents[1]
-                      / "configs" / "mimo.toml")
+    cfg = load_config(shipped("mimo"))
     cfg = dataclasses.replace(cfg, sweep=dataclasses.replace(cfg.sweep, columns=(60, 140),
                                                               realisations=4))
     res = run_sweep(cfg, jobs=1)

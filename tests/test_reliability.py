@@ -12,29 +12,21 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import study_doc
 from hypothesis import example, given
 from hypothesis import strategies as st
-from test_config import BAD, _set, shown
 from tomli_w import dumps
-from typer.testing import CliRunner
 
+from bench import pipeline
 from bench.cli import app
 
-runner = CliRunner()
+from .helpers import BAD, BAD_IDS, runner, set_field, shown, study_doc, write
 
 
-def write(tmp_path, doc, name="c.toml"):
-    path = tmp_path / name
-    path.write_text(dumps(doc))
-    return path
-
-
-@pytest.mark.parametrize("bad", BAD, ids=[b.path + "=" + repr(b.value) for b in BAD])
+@pytest.mark.parametrize("bad", BAD, ids=BAD_IDS)
 def test_every_validation_rule_through_the_cli(tmp_path, bad):
     path, value, field, rule = bad[:4]
     doc = copy.deepcopy(study_doc())
-    _set(doc, path, value)
+    set_field(doc, path, value)
     cfg = write(tmp_path, doc)
     out = tmp_path / "out"
     res = runner.invoke(app, ["run", str(cfg), "--out", str(out)])
@@ -87,11 +79,15 @@ def _mutations():
 @example(case=(_BASE, "signal.dt", 2.2250738585e-313))
 @example(case=(_BASE, "signal.modes.1.frequency", 1e-200))  # and a singular Fisher matrix
 @example(case=(_BASE, "signal.modes.0.amplitude", 1e200))  # its mean square overflows
-def test_malformed_configs_never_traceback(tmp_path, case):
+def test_malformed_configs_never_traceback(tmp_path, monkeypatch, case):
+    # the valid documents' figures drawn as PNG only: the PDF copy of the same figure is the
+    # costliest step of such a run and reads nothing a mutated config can change (every other
+    # run of the suite writes both formats)
+    monkeypatch.setattr(pipeline, "FORMATS", ("png",))
     base, path, value = case
     doc = copy.deepcopy(base)
     try:
-        _set(doc, path, value)
+        set_field(doc, path, value)
     except (KeyError, IndexError, TypeError):
         return
     cfg = tmp_path / "h.toml"
@@ -121,7 +117,8 @@ def test_garbage_files_never_traceback(tmp_path, text):
 
 # ------------------------------------------------------------------ interruption and resume
 
-SLOW = study_doc(columns=list(range(60, 141, 4)), snr_db=[10.0, 5.0], realisations=120)
+# 21 column counts x 10 units of 3 realisations: long enough to interrupt after 20 units
+SLOW = study_doc(columns=list(range(60, 141, 4)), snr_db=[10.0, 5.0], realisations=30)
 SLOW["run"] = {"jobs": 2, "chunk": 3}
 TABLES = ["summary.csv", "differences.csv", "trends.csv", "claims.csv"]
 
@@ -139,7 +136,7 @@ def uninterrupted(tmp_path_factory):
     return cfg, d / "run"
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
 def test_interrupted_run_resumes_to_identical_tables(uninterrupted, tmp_path, sig):
     cfg, ref = uninterrupted
     out = tmp_path / "run"
