@@ -28,3 +28,33 @@ def test_committed_run_matches_its_config(run, config):
     assert len(summary) == expect and (summary.realisations == cfg.sweep.realisations).all()
     for name in ("differences.csv", "trends.csv", "fig1.png"):
         assert (d / name).stat().st_size > 0
+
+
+def test_committed_peers_run_is_our_eras_tables():
+    """results/peers: complete, the whole grid, and every peer's table our ERA's to rounding (its
+    study hash carries the peers' versions, which a fresh install may move on from)."""
+    d = ROOT / "results" / "peers"
+    cfg = load_config(ROOT / "configs" / "peers.toml")
+    assert json.loads((d / "manifest.json").read_text())["status"] == "complete"
+    s = pd.read_csv(d / "summary.csv").set_index(["snr_db", "columns", "mode"])
+    era = s[s.method == "era"]
+    assert len(era) == len(cfg.sweep.snr_db) * len(cfg.sweep.columns) * len(cfg.signal.modes)
+    for peer in ("control-era", "pydmd-hankel", "pyyeti-era"):
+        other = s[s.method == peer]
+        assert other.index.equals(era.index) and (other.failures == era.failures).all()
+        for col in ("mean_damping", "rms_damping", "mean_frequency_hz", "rms_frequency_hz"):
+            assert (other[col] - era[col]).abs().max() < 1e-13, (peer, col)
+
+
+def test_committed_leaderboard_covers_every_scenario_and_method():
+    from bench.shipped import names
+
+    d = ROOT / "results" / "suite"
+    board = pd.read_csv(d / "leaderboard.csv")
+    scenarios = [n.removeprefix("suite/") for n in names() if n.startswith("suite/")]
+    assert sorted(board.scenario.unique()) == sorted(scenarios)
+    per = board.groupby("scenario").method.nunique()
+    assert (per == board.method.nunique()).all()  # every method in every scenario (n/a or ok)
+    for s in scenarios:
+        assert json.loads((d / s / "manifest.json").read_text())["status"] == "complete"
+    assert (d / "leaderboard.png").stat().st_size > 0
