@@ -229,13 +229,27 @@ def throughput(config: Config, log: Callable[[str], None], repeats: int = 3,
     return rows + per_round
 
 
-_MEMORY_SCRIPT = """
-import json, resource, sys
+#: Python source of ``_peak_kib()`` for the measuring child processes: the peak resident memory
+#: of the process's own address space (``VmHWM``). ``getrusage``'s ``ru_maxrss`` would not do:
+#: Linux carries it over from the parent across fork and exec, so a child of a large parent
+#: reports at least the parent's size.
+_PEAK = """
+def _peak_kib():
+    try:
+        with open("/proc/self/status") as f:
+            return int(next(l for l in f if l.startswith("VmHWM:")).split()[1])
+    except (OSError, StopIteration):  # not Linux: the best available, an upper bound
+        import resource
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+"""
+
+_MEMORY_SCRIPT = _PEAK + """
+import json, sys
 from bench.config import parse_config
 from bench.sweep import run_sweep
 doc = json.loads(sys.argv[1])
 run_sweep(parse_config(doc), jobs=1)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+print(_peak_kib())
 """
 
 
@@ -483,8 +497,8 @@ def table(rows: list[dict]) -> pd.DataFrame:
     return df
 
 
-_IDENTIFY_SCRIPT = """
-import resource, sys
+_IDENTIFY_SCRIPT = _PEAK + """
+import sys
 from bench.cli import app
 out, args = sys.argv[1], sys.argv[2:]
 try:
@@ -492,7 +506,7 @@ try:
 except SystemExit:
     pass
 with open(out, "w") as f:
-    f.write(str(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))
+    f.write(str(_peak_kib()))
 """
 
 

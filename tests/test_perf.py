@@ -18,3 +18,20 @@ def test_a_sample_repeats_the_study_until_its_minimum_duration(monkeypatch):
     assert calls == [2, 2, 2, 2]
     calls.clear()
     assert perf._sampled(None, 1, 0.0, clock=lambda: clock["now"])[1:] == (3.0, 1)  # --quick
+
+
+def test_a_measuring_child_reports_its_own_peak_not_its_parents():
+    """The children that measure peak memory report their own address space's peak: a child
+    that allocates 40 MiB under a parent holding 300 MiB more reports about 40 MiB plus the
+    interpreter, not the parent's size (``ru_maxrss`` is carried over from the parent)."""
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    ballast = np.ones(300 * 2**20 // 8)  # touched: resident in this process
+    child = perf._PEAK + "import numpy as np\nx = np.ones(40 * 2**20 // 8)\nprint(_peak_kib())\n"
+    out = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, check=True)
+    peak_mib = int(out.stdout.split()[-1]) / 1024
+    assert 40 < peak_mib < 40 + 120, peak_mib
+    assert ballast.sum() > 0
