@@ -57,29 +57,24 @@ def test_pole_sets_match_plain_reference(method, noisy):
         )
 
 
-@pytest.mark.parametrize("method", list(LOOP_ESTIMATORS))
-def test_loop_kernels_keep_the_leading_batch_axes(method, rng):
+LOOPS = [pytest.param(LOOP_ESTIMATORS[m], False, id=m) for m in LOOP_ESTIMATORS] + [
+    pytest.param(MIMO_LOOP_ESTIMATORS[m], True, id=f"mimo-{m}") for m in MIMO_LOOP_ESTIMATORS]
+
+
+@pytest.mark.parametrize(("kernel", "mimo"), LOOPS)
+def test_loop_kernels_keep_the_leading_batch_axes(kernel, mimo, rng):
     """The plain loops keep the kernels' batch rule: any leading axes in, the same out, each
     record's result that of the record alone (one SVD per record, so bit for bit)."""
-    kernel = LOOP_ESTIMATORS[method]
-    y = note_signal().clean()[:150] + 0.3 * rng.standard_normal((2, 3, 150))
-    batched = kernel(y, 70, 4)
+    if mimo:
+        y = rng.standard_normal((2, 3, 80, 2, 2)) + np.sin(0.3 * np.arange(80))[:, None, None]
+        columns = 30
+    else:
+        y = note_signal().clean()[:150] + 0.3 * rng.standard_normal((2, 3, 150))
+        columns = 70
+    batched = kernel(y, columns, 4)
     assert batched.poles.shape == (2, 3, 4)
     for idx in np.ndindex(2, 3):
-        single = kernel(y[idx], 70, 4)
-        assert single.poles.shape == (4,)
-        np.testing.assert_array_equal(batched.poles[idx], single.poles)
-        np.testing.assert_array_equal(batched.singular_values[idx], single.singular_values)
-
-
-@pytest.mark.parametrize("method", list(MIMO_LOOP_ESTIMATORS))
-def test_mimo_loop_kernels_keep_the_leading_batch_axes(method, rng):
-    kernel = MIMO_LOOP_ESTIMATORS[method]
-    y = rng.standard_normal((2, 2, 80, 2, 2)) + np.sin(0.3 * np.arange(80))[:, None, None]
-    batched = kernel(y, 30, 4)
-    assert batched.poles.shape == (2, 2, 4)
-    for idx in np.ndindex(2, 2):
-        single = kernel(y[idx], 30, 4)
+        single = kernel(y[idx], columns, 4)
         assert single.poles.shape == (4,)
         np.testing.assert_array_equal(batched.poles[idx], single.poles)
         np.testing.assert_array_equal(batched.singular_values[idx], single.singular_values)

@@ -83,23 +83,11 @@ def ls(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """Least-squares characteristic polynomial (Prony): ``y_{k+n} = -sum_i a_i y_{k+i}``.
 
     Returns the roots of ``z^n + a_{n-1} z^{n-1} + ... + a_0`` fitted by least squares over
-    ``k = 0 .. N - n - 1``; ``singular_values`` are those of the ``(N - n) x n`` regressor.
+    ``k = 0 .. N - n - 1``.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-        ``columns`` only has to be valid (the regressor has ``order`` columns).
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all ``order`` of the
-        regressor), in the units of ``y``.
+    ``y`` (shape (..., N)), ``columns`` and ``order`` as for :func:`bench.kernels.mstd`;
+    ``columns`` only has to be valid, the regressor has ``order`` columns. ``singular_values``
+    are all ``order`` of the ``(N - n) x n`` regressor's, in the units of ``y``.
     """
     y2, lead = _flat(y)
     check_columns(y2.shape[-1], columns, order)
@@ -115,20 +103,9 @@ def kung(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     ``U_n`` (``r x n``) spans the observability subspace; ``A = U_n[:-1]^+ U_n[1:]``, whose
     eigenvalues are the poles (computed with the same Sherman–Morrison form as MSTD).
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-        Kung's method needs ``r - 1 >= order``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    ``y`` (shape (..., N)), ``columns``, ``order`` and the :class:`PoleEstimate` returned as for
+    :func:`bench.kernels.mstd` (``singular_values``: all of ``H``), except that Kung's method
+    needs one row more, ``r - 1 >= order``.
     """
     y2, lead = _flat(y)
     check_columns(y2.shape[-1], columns, order, methods=("kung",))
@@ -144,19 +121,8 @@ def tls_esprit(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     With ``[S[:-1], S[1:]] = W D V^T`` and ``V = [[V11, V12], [V21, V22]]`` (``n x n`` blocks),
     the TLS shift operator is ``-V12 V22^{-1}``; its eigenvalues are the poles.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    ``y`` (shape (..., N)), ``columns``, ``order`` and the :class:`PoleEstimate` returned as for
+    :func:`bench.kernels.mstd` (``singular_values``: all of ``H``).
     """
     y2, lead = _flat(y)
     check_columns(y2.shape[-1], columns, order)
@@ -270,20 +236,8 @@ def cadzow(y: np.ndarray, columns: int, order: int) -> tuple[np.ndarray, np.ndar
 def mstd_iter(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """MSTD on the Cadzow-denoised record (see :func:`cadzow` for the stopping rule).
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all of the denoised record's
-        ``H``), in the units of ``y``.
+    ``y`` (shape (..., N)), ``columns``, ``order`` and the :class:`PoleEstimate` returned as for
+    :func:`bench.kernels.mstd` (``singular_values``: all of the denoised record's ``H``).
     """
     y2, lead = _flat(y)
     check_columns(y2.shape[-1], columns, order)

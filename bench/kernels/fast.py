@@ -904,25 +904,10 @@ def _row_side(y4, columns, order, methods, scratch, poles, sv, bad):
 def ls_fast(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """:func:`bench.kernels.ls` with the regressor's singular values from its triangular factor.
 
-    The poles are those of :func:`bench.kernels.ls` (the same Householder QR, bit for bit);
-    the singular values of the ``(N - n) x n`` regressor ``A = Q R`` are those of the
-    ``n x n`` factor ``R``, so no SVD of ``A`` is taken.
-
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-        ``columns`` only has to be valid (the regressor has ``order`` columns).
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (the regressor's ``order``), in
-        the units of ``y``.
+    The same parameters, conventions and poles as :func:`bench.kernels.ls` (the same
+    Householder QR, bit for bit); the singular values of the ``(N - n) x n`` regressor
+    ``A = Q R`` are those of the ``n x n`` factor ``R`` (``order`` of them, in the units of
+    ``y``), so no SVD of ``A`` is taken.
     """
     y = np.asarray(y, dtype=float)
     lead, n_samp = y.shape[:-1], y.shape[-1]
@@ -942,21 +927,7 @@ def cadzow_fast(y: np.ndarray, columns: int, order: int) -> tuple[np.ndarray, np
     not meet the convergence test takes that iteration by the plain SVD. The stopping rule is
     :func:`bench.kernels.cadzow`'s.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    records : ndarray, shape (B, N)
-        The denoised records, ``B`` the product of the batch axes, in the units of ``y``.
-    iterations : ndarray of int, shape (B,)
-        Iterations each record took (``CADZOW_MAX`` where the stopping rule was not met).
+    Parameters and returns as for :func:`bench.kernels.cadzow`.
     """
     y2 = np.array(y, dtype=float).reshape(-1, np.shape(y)[-1])
     scratch = _Scratch()
@@ -1014,20 +985,9 @@ def _cadzow_block(y2, columns, order, scratch):
 def mstd_iter_fast(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """:func:`bench.kernels.mstd_iter` by :func:`cadzow_fast`, then MSTD by :func:`era_mstd`.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (the ``order`` leading ones of
-        the denoised ``H``), in the units of ``y``.
+    The same parameters, conventions and poles as :func:`bench.kernels.mstd_iter` (to the fast
+    path's convergence test); ``singular_values`` holds the ``order`` leading ones of the
+    denoised ``H``, in the units of ``y``.
     """
     y = np.asarray(y, dtype=float)
     lead, n_samp = y.shape[:-1], y.shape[-1]

@@ -128,19 +128,8 @@ def mstd_mimo(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     whose eigenvalues are the poles; NaN poles (a counted failure, not an exception) where its
     ``I_q - g g^T`` is singular, as for an impulse-like record.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N, p, q)
-        Impulse-response matrices (``p`` outputs, ``q`` inputs), any units; sample 0 first.
-    columns : int
-        Block columns ``c`` of ERA's ``H1`` (``r = N - c`` block rows).
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    ``y`` (shape (..., N, p, q)), ``columns`` (block columns), ``order`` and the
+    :class:`PoleEstimate` returned as for :func:`era_mimo` (``singular_values``: all of ``H``).
     """
     y = np.asarray(y, dtype=float)
     n, p, q = y.shape[-3:]

@@ -111,19 +111,8 @@ def _mimo(y, columns, order, one, block_columns) -> PoleEstimate:
 def era_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """ERA poles of each record of ``y``, one full SVD per record.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all of ``H1``), in the units of ``y``.
+    The plain baseline of :func:`bench.kernels.era`: the same parameters, conventions and
+    returns (``singular_values``: all of ``H1``), record by record with ``numpy.linalg``.
     """
     return _siso(y, columns, order, _era_one, min(y.shape[-1] - columns, columns))  # H1
 
@@ -132,19 +121,8 @@ def era_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
 def mstd_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """MSTD poles of each record of ``y``, one full SVD per record.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    The plain baseline of :func:`bench.kernels.mstd`: the same parameters, conventions and
+    returns (``singular_values``: all of ``H``), record by record with ``numpy.linalg``.
     """
     return _siso(y, columns, order, _mstd_one, min(y.shape[-1] - columns, columns + 1))  # H
 
@@ -153,20 +131,8 @@ def mstd_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
 def ls_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """LS (Prony) poles of each record of ``y``, one SVD-based ``lstsq`` per record.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all ``order`` of the regressor),
-        in the units of ``y``.
+    The plain baseline of :func:`bench.kernels.ls`: the same parameters, conventions and
+    returns (``singular_values``: the ``(N - n) x n`` regressor's), record by record.
     """
     return _siso(y, columns, order, _ls_one, order)  # the (N - n) x n regressor
 
@@ -175,19 +141,8 @@ def ls_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
 def kung_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
     """Kung's poles of each record of ``y``, one full SVD per record.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    The plain baseline of :func:`bench.kernels.kung`: the same parameters, conventions and
+    returns (``singular_values``: all of ``H``), record by record with ``numpy.linalg``.
     """
     return _siso(y, columns, order, _kung_one, min(y.shape[-1] - columns, columns + 1),
                  ("kung",))
@@ -195,84 +150,39 @@ def kung_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
 
 @scale_free()
 def tls_esprit_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """TLS-ESPRIT poles of each record of ``y``, full SVDs per record.
+    """TLS-ESPRIT poles of each record of ``y``, one full SVD per record.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    The plain baseline of :func:`bench.kernels.tls_esprit`: the same parameters, conventions and
+    returns (``singular_values``: all of ``H``), record by record with ``numpy.linalg``.
     """
     return _siso(y, columns, order, _tls_esprit_one, min(y.shape[-1] - columns, columns + 1))
 
 
 @scale_free()
 def mstd_iter_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """Cadzow-then-MSTD poles of each record of ``y``, one SVD per iteration.
+    """Cadzow-then-MSTD poles of each record of ``y``, one full SVD per iteration.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N)
-        Sampled impulse or free-decay responses, any units; sample 0 is ``y[..., 0]``.
-    columns : int
-        Column count ``c`` of ERA's ``H1`` (``r = N - c`` rows); see :mod:`bench.kernels.hankel`.
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all of the denoised ``H``),
-        in the units of ``y``.
+    The plain baseline of :func:`bench.kernels.mstd_iter`: the same parameters, conventions and
+    returns (``singular_values``: all of the denoised ``H``), record by record with ``numpy.linalg``.
     """
     return _siso(y, columns, order, _mstd_iter_one, min(y.shape[-1] - columns, columns + 1))
 
 
 @scale_free(3)
 def era_mimo_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """Block-Hankel ERA of each record of ``y``, one full SVD each.
+    """Block-Hankel ERA poles of each record of ``y``, one full SVD per record.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N, p, q)
-        Impulse-response matrices (``p`` outputs, ``q`` inputs), any units; sample 0 first.
-    columns : int
-        Block columns ``c`` of ERA's ``H1`` (``r = N - c`` block rows).
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all of ``H1``), in the units of ``y``.
+    The plain baseline of :func:`bench.kernels.era_mimo`: the same parameters, conventions and
+    returns (``singular_values``: all of ``H1``), record by record with ``numpy.linalg``.
     """
     return _mimo(y, columns, order, _era_mimo_one, columns)
 
 
 @scale_free(3)
 def mstd_mimo_loop(y: np.ndarray, columns: int, order: int) -> PoleEstimate:
-    """Block-Hankel MSTD of each record of ``y``, one full SVD each.
+    """Block-Hankel MSTD poles of each record of ``y``, one full SVD per record.
 
-    Parameters
-    ----------
-    y : ndarray, shape (..., N, p, q)
-        Impulse-response matrices (``p`` outputs, ``q`` inputs), any units; sample 0 first.
-    columns : int
-        Block columns ``c`` of ERA's ``H1`` (``r = N - c`` block rows).
-    order : int
-        Model order ``n``.
-
-    Returns
-    -------
-    PoleEstimate
-        ``poles`` of shape (..., order); ``singular_values`` (all of ``H``), in the units of ``y``.
+    The plain baseline of :func:`bench.kernels.mstd_mimo`: the same parameters, conventions and
+    returns (``singular_values``: all of ``H``), record by record with ``numpy.linalg``.
     """
     return _mimo(y, columns, order, _mstd_mimo_one, columns + 1)
