@@ -187,7 +187,8 @@ def test_workers_ignore_sigint_and_the_parent_keeps_its_handler():
         "    seen = Parallel(n_jobs=2)(delayed(signal.getsignal)(signal.SIGINT) for _ in range(8))\n"
         "print(all(h == signal.SIG_IGN for h in seen), signal.getsignal(signal.SIGINT).__name__)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["True", "default_int_handler"], out.stdout
 
 
