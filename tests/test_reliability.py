@@ -178,18 +178,21 @@ def test_interrupted_run_resumes_to_identical_tables(uninterrupted, tmp_path, si
 
 def test_workers_ignore_sigint_and_the_parent_keeps_its_handler():
     # in a fresh process, so that the pool is started by start_workers and not by another test
+    # (its handler is Python's default one, or SIG_IGN if it was started with SIGINT ignored,
+    # as a background job of a non-interactive shell is: either way it must be kept)
     code = (
         "import signal\n"
         "from joblib import Parallel, delayed\n"
         "from bench.sweep import _pool_config, start_workers\n"
+        "before = signal.getsignal(signal.SIGINT)\n"
         "start_workers(2)\n"
         "with _pool_config():\n"
         "    seen = Parallel(n_jobs=2)(delayed(signal.getsignal)(signal.SIGINT) for _ in range(8))\n"
-        "print(all(h == signal.SIG_IGN for h in seen), signal.getsignal(signal.SIGINT).__name__)\n"
+        "print(all(h == signal.SIG_IGN for h in seen), signal.getsignal(signal.SIGINT) is before)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["True", "default_int_handler"], out.stdout
+    assert out.stdout.split() == ["True", "True"], out.stdout
 
 
 def test_another_study_into_the_same_directory_is_refused(uninterrupted, tmp_path):
