@@ -8,6 +8,7 @@ number when interrupted (130 for Ctrl-C, 143 for SIGTERM): re-run to resume.
 from __future__ import annotations
 
 import contextlib
+import errno
 import functools
 import shlex
 import signal
@@ -49,8 +50,12 @@ def _main(
 
 
 def _config_path(config: Path) -> Path:
-    """``config`` as given, or the shipped config of that name (``fig1``, ``suite/note``)."""
-    if config.exists() or config.suffix == ".toml" and config.parent != Path("."):
+    """``config`` as given, or the shipped config of that name (``fig1``, ``suite/note``).
+
+    A file of that name comes first; a directory never hides a shipped config (a run directory
+    named after its config, as ``run smoke --out smoke`` makes, is not a config).
+    """
+    if config.is_file() or config.suffix == ".toml" and config.parent != Path("."):
         return config
     from .shipped import names, shipped
 
@@ -70,6 +75,10 @@ def _fail(message: str, code: int = 2, prefix: str = "error: ") -> typer.Exit:
     return typer.Exit(code)
 
 
+_PATH_ERRORS = {errno.ENAMETOOLONG, errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EACCES,
+                errno.EPERM, errno.EROFS, errno.ELOOP, errno.EEXIST}
+
+
 def _command(fn):
     """Register ``fn`` as a command whose :class:`UserError` is one message and exit 2."""
     @functools.wraps(fn)
@@ -78,6 +87,12 @@ def _command(fn):
             return fn(*args, **kwargs)
         except UserError as exc:
             raise _fail(str(exc), exc.exit_code) from None
+        except OSError as exc:
+            # a path the user gave that the system refuses (too long, not creatable, not
+            # permitted): input, not a failure of the tool; other OSErrors stay errors
+            if exc.errno not in _PATH_ERRORS or exc.filename is None:
+                raise
+            raise _fail(f"{exc.filename}: {exc.strerror}", 2) from None
         except KeyboardInterrupt as exc:
             raise Stop(128 + getattr(exc, "signum", signal.SIGINT),
                        str(exc) or "interrupted") from None
@@ -396,8 +411,15 @@ def suite(
 
         scenarios = config_dir() / "suite"
     docs = _suite.scenario_docs(scenarios)
-    contenders = _suite.contenders(plugins, Path.cwd(),
-                                   [m.strip() for m in methods.split(",")] if methods else None)
+    names = None
+    if methods is not None:
+        names = [m.strip() for m in methods.split(",")]
+        if not any(names):
+            raise UserError(f"--methods = {methods!r}: names no method")
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise UserError(f"--methods = {methods!r}: {', '.join(repeated)} named twice")
+    contenders = _suite.contenders(plugins, Path.cwd(), names)
     studies = {}
     for name, doc in docs.items():
         if realisations is not None:
@@ -408,16 +430,19 @@ def suite(
     runs, skipped = {}, {}
     command = _command_line()
     for name, (config, left_out) in studies.items():
+        skipped[name] = left_out
+        if config is None:  # no chosen estimator applies to this scenario
+            continue
         with _working(f"suite {name}", quiet, root, "scenarios and work are") as progress:
             # the leaderboard is the suite's figure: `mstd-bench plot` draws a scenario's
             run_study(config, root / name, force=force, command=command, reporter=progress,
                       replace_finished=True, figures=False)
-        runs[name], skipped[name] = root / name, left_out
+        runs[name] = root / name
     board = _suite.leaderboard(runs, contenders, skipped)
     write_csv(root / "leaderboard.csv", board)
     save(_suite.heatmap(board), root / "leaderboard")
     atomic_text(root / "suite.json", json.dumps(
-        {"command": command, "scenarios": list(runs),
+        {"command": command, "scenarios": list(studies),
          "methods": [m.identity() for m in contenders], "versions": versions(),
          "git": git_state()}, indent=2) + "\n")
     if not quiet:

@@ -86,7 +86,10 @@ def atomic_write(path: str | Path, write: Callable[[Path], None]) -> None:
     atomic) and is removed if ``write`` raises or the process is interrupted before the rename.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:  # name the file asked for, not the temporary one
+        raise OSError(exc.errno, f"cannot be written ({exc.strerror})", str(path)) from None
     os.close(fd)
     try:
         write(Path(tmp))

@@ -68,9 +68,15 @@ def contenders(plugins: Mapping[str, str] | None = None, base: Path | None = Non
 
 
 def study(doc: dict, methods: list[Method], plugins: Mapping[str, str], source: str):
-    """A scenario's config with the given estimators (those that apply), and those left out."""
+    """A scenario's config with the given estimators (those that apply), and those left out.
+
+    The config is ``None`` where none applies (a MIMO scenario and single-channel estimators
+    only): the scenario is not run, and the leaderboard lists every estimator as not applicable.
+    """
     mimo = doc.get("signal", {}).get("outputs", 1) * doc.get("signal", {}).get("inputs", 1) > 1
     applies = [m for m in methods if m.mimo or not mimo]
+    if not applies:
+        return None, list(methods)
     names = [m.name for m in applies]
     est = dict(doc.get("estimate", {}))
     est["methods"] = names
@@ -102,9 +108,11 @@ def leaderboard(runs: Mapping[str, Path], methods: list[Method],
     """
     rows = []
     kinds = {m.name: m.kind for m in methods}
-    for scenario, root in runs.items():
-        run = read_run(root)
-        summary, timing = run.table(SUMMARY), run.table(TIMING)
+    for scenario in dict.fromkeys([*runs, *skipped]):
+        summary = timing = pd.DataFrame(columns=["method"])
+        if scenario in runs:
+            run = read_run(runs[scenario])
+            summary, timing = run.table(SUMMARY), run.table(TIMING)
         for method in dict.fromkeys(summary.method):
             speed, shared = _speed(timing, method)
             for r in summary[summary.method == method].itertuples():

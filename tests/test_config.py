@@ -118,3 +118,12 @@ def test_kungs_column_range_ends_one_column_earlier():
     msg = str(info.value)
     assert "sweep.columns" in msg and "196" in msg and "kung needs one row more" in msg
     assert "valid column counts are 4 .. 195" in msg
+
+
+def test_the_kung_note_only_where_the_missing_row_is_the_reason():
+    doc = study_doc(columns=[3])
+    doc["estimate"]["methods"] = ["era", "kung"]
+    with pytest.raises(ConfigError) as info:
+        parse_config(doc)
+    assert "valid column counts are 4 .. 195" in str(info.value)
+    assert "kung needs" not in str(info.value)

@@ -364,3 +364,27 @@ def test_the_heatmap_gives_no_value_to_a_cell_with_a_mode_that_always_failed():
                                         "failure_rate"]).assign(status="ok")
     texts = [t.get_text() for t in heatmap(board).axes[0].texts]
     assert texts == ["3\n25% fail", "1\n0.2% fail", "—\n100% fail", "—"]
+
+
+def test_a_suite_of_single_channel_estimators_lists_the_mimo_scenario_not_applicable(tmp_path):
+    """No chosen estimator has a MIMO form: the MIMO scenario is not run (it crashed), and the
+    leaderboard says not applicable for each, beside the scenarios that ran."""
+    out = tmp_path / "su"
+    res = invoke("suite", "--methods", "kung,ls", "--realisations", "2", "--out", out, "--quiet")
+    assert res.exit_code == 0, res.output
+    board = pd.read_csv(out / "leaderboard.csv")
+    mimo = board[board.scenario == "mimo"]
+    assert sorted(mimo.method) == ["kung", "ls"]
+    assert (mimo.status == "not applicable: no MIMO form").all()
+    assert (board[board.scenario != "mimo"].status == "ok").all()
+    assert board[board.scenario != "mimo"].scenario.nunique() == 8
+    assert not (out / "mimo").exists()
+    assert "mimo" in json.loads((out / "suite.json").read_text())["scenarios"]
+
+
+@pytest.mark.parametrize(("methods", "needle"), [("", "names no method"),
+                                                 ("era,era", "era named twice")])
+def test_suite_methods_that_name_nothing_or_twice_are_refused(tmp_path, methods, needle):
+    res = invoke("suite", "--methods", methods, "--out", tmp_path / "su")
+    assert res.exit_code == 2 and needle in res.output and "--methods" in res.output
+    assert not (tmp_path / "su").exists()

@@ -351,3 +351,27 @@ def test_perf_refuses_an_out_it_cannot_create_before_timing(tmp_path):
     res = invoke("perf", "--quick", "--out", blocker / "sub")
     assert res.exit_code == 2 and "is not a directory" in res.output
     assert "round" not in res.output
+
+
+@pytest.mark.parametrize("command", [("init", "{long}.toml"), ("run", "{long}.toml"),
+                                     ("verify", "{long}"), ("init", "/proc/x.toml")],
+                         ids=["init-long-name", "run-long-name", "verify-long-name",
+                              "init-uncreatable"])
+def test_a_path_the_system_refuses_is_one_message(tmp_path, command):
+    """A name too long for the file system, or a directory where nothing can be created, is
+    the user's input: one line naming the path, exit 2, no traceback."""
+    args = [a.format(long="a" * 300) for a in command]
+    res = invoke(*args)
+    assert res.exit_code == 2, res.output
+    assert "Traceback" not in res.output and len(res.output.strip().splitlines()) == 1
+    assert args[-1][:40] in res.output and ".tmp" not in res.output
+
+
+def test_a_run_directory_named_after_its_shipped_config_does_not_hide_it(tmp_path, monkeypatch):
+    """``run smoke --out smoke`` twice from the same directory: the second run resumes (the
+    directory ``smoke`` is not the config ``smoke``)."""
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        res = invoke("run", "smoke", "--out", "smoke", "--quiet", "--realisations", "2")
+        assert res.exit_code == 0, res.output
+    assert (tmp_path / "smoke" / "summary.csv").is_file()

@@ -87,7 +87,8 @@ def column_rule(samples: int, columns: int, order: int, outputs: int = 1, inputs
     shape = f"{rows * outputs} x {columns * inputs}"
     block = f" ({outputs} outputs, {inputs} inputs)" if outputs * inputs > 1 else ""
     valid = f"valid column counts are {lo} .. {hi}" if lo <= hi else "no column count is valid"
-    extra = [m for m in methods if m in _FEWER_COLUMNS]
+    # the note only where Kung's extra row is what the column count misses
+    extra = [m for m in methods if m in _FEWER_COLUMNS and rows * outputs - _FEWER_COLUMNS[m] < order]
     more = (f" ({', '.join(extra)} needs one row more: r - 1 >= order)" if extra else "")
     return (f"leaves H1 {shape} for samples={samples}{block}; both sides must be at least "
             f"order={order}{more}: {valid}")
