@@ -449,9 +449,11 @@ def report(table: pd.DataFrame, grid: str, quick: bool) -> list[str]:
     proc = table[table.section == "process"]
     if len(proc):
         s = proc.process_speedup_vs_loop
+        ratio = ("not comparable on the quick grid, where start-up and figures dominate"
+                 if quick else
+                 f"{s.median():.1f}x the plain loop ({s.min():.1f}-{s.max():.1f})")
         lines.append(f"whole `mstd-bench run {grid} --jobs 2` process: median "
-                     f"{proc.seconds.median():.2f} s, {s.median():.1f}x the plain loop "
-                     f"({s.min():.1f}-{s.max():.1f})")
+                     f"{proc.seconds.median():.2f} s, {ratio}")
     for r in table[(table.section == "studies") & (table.variant == "fast")].itertuples():
         lines.append(f"study {r.study}: fast {r.estimates_per_second:.0f} estimates/s, "
                      f"{r.study_speedup:.1f}x its batched-LAPACK path (largest difference "

@@ -177,6 +177,9 @@ def test_perf_quick_measures_against_the_plain_loop(tmp_path, monkeypatch):
     res = runner.invoke(app, ["perf", "--config", str(SMOKE), "--quick", "--no-scaling"])
     assert res.exit_code == 0, res.output
     assert made == ["mstd-bench-perf-"] and f"written: {tmp_path / 'perf.csv'}" in res.output
+    # the whole process on a grid this small is start-up and figures: no ratio is claimed
+    assert "not comparable on the quick grid" in res.output and "x the plain loop (" not in \
+        res.output.split("whole `mstd-bench run")[1].splitlines()[0]
     assert {p.name: p.stat().st_mtime_ns for p in (ROOT / "results" / "perf").iterdir()} \
         == committed
     perf = pd.read_csv(tmp_path / "perf.csv")
