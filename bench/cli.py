@@ -360,7 +360,7 @@ def init(
     text = _TEMPLATE.format(name=name)
     atomic_text(path, text)
     load_config(path)  # the template is a valid study
-    typer.echo(f"written: {path} (run it with: mstd-bench run {path})")
+    typer.echo(f"written: {path} (run it with: mstd-bench run {shlex.quote(str(path))})")
 
 
 @_command
@@ -581,6 +581,7 @@ def methods(
 
     plugins, base = {}, None
     if config is not None:
+        config = _config_path(config)
         load_config(config)  # validates the whole config, plugins included
         doc = tomllib.loads(config.read_text(encoding="utf-8-sig"))
         plugins = doc.get("estimate", {}).get("plugins", {})

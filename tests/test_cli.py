@@ -245,3 +245,22 @@ def test_perf_checks_its_out_before_it_runs(tmp_path):
     res = runner.invoke(app, ["perf", "--quick", "--out", str(tmp_path / "f")])
     assert res.exit_code == 2 and "exists and is not a directory" in res.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f", "notes.txt"]
+
+
+def test_init_writes_a_valid_template_and_never_overwrites(tmp_path, monkeypatch):
+    """The template is a study ``run`` accepts, named after the file; an existing file is
+    refused untouched; the hint can be pasted into a shell."""
+    from bench.config import load_config
+
+    monkeypatch.chdir(tmp_path)
+    res = runner.invoke(app, ["init", "my study.toml"])
+    assert res.exit_code == 0, res.output
+    assert "mstd-bench run 'my study.toml'" in res.output
+    cfg = load_config(tmp_path / "my study.toml")
+    assert cfg.name == "my-study" and cfg.estimate.methods == ("era", "mstd")
+    (tmp_path / "mine.toml").write_text("# mine\n")
+    res = runner.invoke(app, ["init", "mine.toml"])
+    assert res.exit_code == 2 and "never overwrites" in res.output
+    assert (tmp_path / "mine.toml").read_text() == "# mine\n"
+    res = runner.invoke(app, ["methods", "--config", "smoke"])  # a shipped config's name
+    assert res.exit_code == 0 and "era" in res.output
