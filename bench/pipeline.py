@@ -258,6 +258,8 @@ def _draw_all(root: Path, jobs: list[tuple], runner=None) -> list[Path]:
     On worker processes, each figure is drawn in a process of its own: drawing is the costliest
     step after the sweep.
     """
+    # absolute: a reused worker process keeps the directory it was started in, not ours
+    root = Path(root).absolute()
     tasks = [(root / stem, plot, table, kw) for stem, plot, table, kw in jobs]
     if runner is not None and getattr(runner, "workers", 1) > 1 and len(tasks) > 1:
         return [p for paths in runner.map(draw, tasks) for p in paths]

@@ -401,3 +401,22 @@ def test_a_run_killed_before_its_manifest_can_be_rerun(tmp_path):
     (out / "chunks").mkdir()  # what a run of an earlier version could leave
     res = invoke("run", cfg, "--out", out, "--quiet")
     assert res.exit_code == 0, res.output
+
+
+def test_figures_land_in_a_relative_run_directory_after_a_change_of_directory(tmp_path,
+                                                                              monkeypatch):
+    """The worker processes are reused and keep the directory they were started in: the run
+    directory is handed to them absolute, so the figures land beside the tables."""
+    from bench import sweep
+
+    first, second = tmp_path / "first", tmp_path / "second"
+    first.mkdir()
+    second.mkdir()
+    monkeypatch.chdir(first)
+    sweep.stop_workers()
+    sweep.start_workers(2)  # the pool starts here
+    monkeypatch.chdir(second)
+    out = pipeline.run_study(parse_config(study_doc(columns=[60, 80], realisations=4)),
+                             Path("run"), jobs=2)
+    assert out.figures and all((second / "run" / p.name).is_file() for p in out.figures)
+    assert not (first / "run").exists()
