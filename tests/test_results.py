@@ -3,6 +3,7 @@ and tables consistent with their own manifest (regenerate with the project's com
 
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -57,4 +58,13 @@ def test_committed_leaderboard_covers_every_scenario_and_method():
     assert (per == board.method.nunique()).all()  # every method in every scenario (n/a or ok)
     for s in scenarios:
         assert json.loads((d / s / "manifest.json").read_text())["status"] == "complete"
+        # every ok row is its scenario's own tables: RMS over sqrt(CRB), bias over sqrt(CRB)
+        summary = pd.read_csv(d / s / "summary.csv").set_index(["method", "mode"])
+        rows = board[(board.scenario == s) & (board.status == "ok")].set_index(["method", "mode"])
+        assert len(rows) == len(summary)
+        mine = summary.loc[rows.index]
+        assert np.allclose(rows.rms_over_crb, mine.efficiency_damping, rtol=1e-12, equal_nan=True)
+        assert np.allclose(rows.bias_over_crb, mine.bias_damping / mine.crb_damping, rtol=1e-12,
+                           equal_nan=True)
+        assert np.allclose(rows.failure_rate, mine.failures / mine.realisations, rtol=0)
     assert (d / "leaderboard.png").stat().st_size > 0

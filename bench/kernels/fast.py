@@ -788,6 +788,23 @@ def _singular_values(w):
     return np.sqrt(np.maximum(w, 0.0))
 
 
+def _era(lead, cross, order, poles, sv, bad, row_scaled):
+    """ERA's poles from the Gram of ``H1`` (``lead``, overwritten) and its shifted product.
+
+    ``cross`` is ``H1^T H2`` on the column side, ``H2 H1^T`` on the row side; with ``X`` the
+    ``order`` leading eigenvectors of ``lead`` and ``w`` their eigenvalues, ``A`` is similar to
+    ``X^T cross X`` scaled by ``1 / w`` along its rows (column side) or its columns (row side).
+    Returns the whole Ritz block (a start for the ``H`` subspace).
+    """
+    wb, xb, ok = top_eigh(lead, order, overwrite=True)
+    w, x = wb[:, :order], xb[:, :, :order]
+    bad["era"] = ~ok
+    scale = w[:, :, None] if row_scaled else w[:, None, :]
+    poles["era"][:] = eigvals_or_nan(_tmul(x, cross @ x) / scale)
+    sv["era"][:] = _singular_values(w)
+    return xb
+
+
 def _leading_subspace(gram, order, start, methods, sv, bad):
     """The leading subspace of ``H`` shared by MSTD, Kung and TLS-ESPRIT (those in ``methods``).
 
@@ -824,12 +841,7 @@ def _column_side(y4, columns, order, methods, scratch, poles, sv, bad):
         # before g1 is overwritten: the Krylov part of the H subspace's start
         border = g[:, :cq, c] if siso else g[:, :cq, cq:]
         kry = _krylov(g1, np.ascontiguousarray(border), KRYLOV) if on_h else None
-        wb, qb, ok = top_eigh(g1, n, overwrite=True)
-        w, qv = wb[:, :n], qb[:, :, :n]
-        bad["era"] = ~ok
-        a = _tmul(qv, g[:, :cq, q_in:] @ qv) / w[:, :, None]
-        poles["era"][:] = eigvals_or_nan(a)
-        sv["era"][:] = _singular_values(w)
+        qb = _era(g1, g[:, :cq, q_in:], n, poles, sv, bad, row_scaled=True)
         if on_h:
             start = _bordered_start(qb, kry, q_in)
     if not on_h:
@@ -877,12 +889,7 @@ def _row_side(y4, columns, order, methods, scratch, poles, sv, bad):
         kh += k1
         kry = _krylov(k1, hl, KRYLOV) if "era" in methods else None  # before k1 is overwritten
     if "era" in methods:
-        wb, pb, ok = top_eigh(k1, n, overwrite=True)
-        w, pv = wb[:, :n], pb[:, :, :n]
-        bad["era"] = ~ok
-        a = _tmul(pv, k[:, p_out:, :rp] @ pv) / w[:, None, :]
-        poles["era"][:] = eigvals_or_nan(a)
-        sv["era"][:] = _singular_values(w)
+        pb = _era(k1, k[:, p_out:, :rp], n, poles, sv, bad, row_scaled=False)
         if on_h:
             start = _updated_start(pb, kry)
     if not on_h:
