@@ -620,7 +620,11 @@ def _shown_value(value: Any, width: int = 60) -> str:
     if value is _ABSENT:
         return "absent"
     text = json.dumps(value)
-    return text if len(text) <= width else text[: width - 4] + " ..."
+    if len(text) <= width:
+        return text
+    if isinstance(value, str):  # a digest or a path: its start, inside its quotes
+        return json.dumps(value[: width - 12])[:-1] + '..."'
+    return text[: width - 4] + " ..."
 
 
 def _study_record(manifest: dict[str, Any]) -> dict[str, Any]:

@@ -15,7 +15,7 @@ import pytest
 
 from bench import pipeline, plotting
 from bench.config import parse_config
-from bench.store import RunLock, lock_holder
+from bench.store import RunLock, lock_holder, study_differences
 
 from .events import GUARD, Watch, cli, count, frozen, hooks, start, start_held
 from .helpers import ROOT, invoke, study_doc, write
@@ -343,6 +343,13 @@ def test_another_study_is_refused_naming_what_differs(copy, tmp_path, change):
     assert res.output == (f"mstd-bench: error: {out} holds results of another study {needle}; "
                           "choose another --out or pass --force to replace them\n")
     assert snapshot(out, lock=False) == before
+
+
+def test_a_changed_digest_is_named_by_its_start_inside_its_quotes():
+    old = {"format_version": 1, "config": {}, "estimators": [{"name": "mine", "sha256": "a" * 64}]}
+    new = {"format_version": 1, "config": {}, "estimators": [{"name": "mine", "sha256": "b" * 64}]}
+    assert study_differences(old, new) == [
+        f'estimators.mine.sha256: "{"a" * 48}..." in the run, "{"b" * 48}..." now']
 
 
 def test_the_run_settings_are_not_the_study(copy, no_figures):
