@@ -8,3 +8,20 @@ mstd-bench identify "${args[@]}" --plot results/identify/stabilisation.png \
   > results/identify/identify.txt
 mstd-bench identify "${args[@]}" --format json > results/identify/identify.json
 mstd-bench identify "${args[@]}" --format csv > results/identify/modes.csv
+
+# Measured records (results/identify/real/README.md): independent reference modes, the
+# identification, and the comparison table of the README.
+real=results/identify/real
+python $real/reference.py
+hammer=($real/hammer.lvm --channels m_1,m_2 --start 100 --stop 8192 --orders 2:40:2
+        --uncertainty 100)
+mstd-bench identify "${hammer[@]}" --plot $real/hammer.png > $real/hammer.txt
+mstd-bench identify "${hammer[@]}" --format csv > $real/hammer_modes.csv
+slab=($real/slab.csv --channels z --excitation ambient --orders 2:40:2)
+if mstd-bench identify --help | grep -q -- --excitation; then
+  mstd-bench identify "${slab[@]}" --plot $real/slab.png > $real/slab.txt
+  mstd-bench identify "${slab[@]}" --format csv > $real/slab_modes.csv
+else
+  echo "analyse.sh: this mstd-bench has no --excitation; slab.csv not identified" >&2
+fi
+python $real/compare.py
