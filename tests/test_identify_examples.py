@@ -32,6 +32,7 @@ def reference():
 def _pairs(name):
     """(reference row, nearest identified mode) for every reference mode of a record."""
     modes = {r["mode"]: r for r in _rows(REAL / f"{name}_modes.csv")}.values()
+    assert modes, f"{name}_modes.csv holds no mode"
     return [(ref, min(modes, key=lambda m: abs(float(m["frequency_hz"])
                                                  - float(ref["frequency_hz"]))))
             for ref in _rows(REAL / f"reference_{name}.csv")]
@@ -56,13 +57,15 @@ def test_the_hammer_test_modes_agree_with_the_band_pass_decay_references():
 def test_the_slab_mode_agrees_with_the_efdd_reference():
     if not (REAL / "slab_modes.csv").exists():
         pytest.skip("slab_modes.csv is written by analyse.sh once identify has --excitation")
-    # Frequency within 0.5 %: EFDD's Welch spectrum has a 0.10 Hz resolution (0.6 % at 17.7 Hz)
-    # and its bell widths move the estimate by 0.05 Hz. Damping within 1.5 x the range over the
-    # bell widths (0.66 points): the walking and jumping excitation is neither white nor
-    # stationary, so neither method is exact here.
+    # Frequency within 2 %: on this walked-on floor the independent methods disagree among
+    # themselves by 1.8 % (EFDD 17.65 Hz; pyOMA2 1.4.3's SSI-cov 17.73-17.76 Hz and FSDD
+    # 17.97 Hz on the three axes). Damping within 1.5 x the EFDD's range over its bell widths
+    # (0.66 points; the peers give 2.9 and 3.2 %): the walking and jumping excitation is
+    # neither white nor stationary, so no method is exact here. Damping near zero, as a free
+    # decay's identification gives on such a record, fails by a wide margin.
     ((ref, ours),) = _pairs("slab")
     fr, zr = float(ref["frequency_hz"]), float(ref["damping"])
-    assert abs(float(ours["frequency_hz"]) - fr) <= 5e-3 * fr
+    assert abs(float(ours["frequency_hz"]) - fr) <= 2e-2 * fr
     assert abs(float(ours["damping"]) - zr) <= 1.5 * float(ref["damping_spread"])
 
 
