@@ -29,24 +29,29 @@ def reference():
     return module
 
 
-def _pairs(name):
+def _pairs(name, record=None):
     """(reference row, nearest identified mode) for every reference mode of a record."""
-    modes = {r["mode"]: r for r in _rows(REAL / f"{name}_modes.csv")}.values()
+    path = REAL / f"{name}_modes.csv"
+    if not path.exists():
+        pytest.skip(f"{path.name} is written by analyse.sh once identify has --excitation "
+                    "and --input")
+    modes = {r["mode"]: r for r in _rows(path)}.values()
     assert modes, f"{name}_modes.csv holds no mode"
     return [(ref, min(modes, key=lambda m: abs(float(m["frequency_hz"])
                                                  - float(ref["frequency_hz"]))))
-            for ref in _rows(REAL / f"reference_{name}.csv")]
+            for ref in _rows(REAL / f"reference_{record or name}.csv")]
 
 
-def test_the_hammer_test_modes_agree_with_the_band_pass_decay_references():
+@pytest.mark.parametrize("name", ["hammer", "hammer_forced"])
+def test_the_hammer_test_modes_agree_with_the_band_pass_decay_references(name):
     # Each quantity within 1.5 x the reference's range over the two hits and two sensors (its
     # own repeatability), or within a floor where that range is smaller: 0.1 % in frequency
     # (the record's modes stiffen slightly as they decay; the reference fits 1.1-6.4 s after the
     # hit, the identification all 8 s, and identify over the reference's span moves 19.76 Hz by
-    # +0.03 %), 10 % in damping (room for the reporting order's choice). The 461 Hz mode, 50 Hz
-    # below Nyquist, peaks 0.6 Hz apart in the two sensors (MPC 0.9), hence its wide range.
-    pairs = _pairs("hammer")
-    assert len(pairs) == 4
+    # +0.03 %), 10 % in damping (room for the reporting order's choice). The same for the free
+    # response alone (hammer) and for the force and response together (hammer_forced).
+    pairs = _pairs(name, "hammer")
+    assert len(pairs) == 3
     for ref, ours in pairs:
         fr, zr = float(ref["frequency_hz"]), float(ref["damping"])
         f, z = float(ours["frequency_hz"]), float(ours["damping"])
@@ -55,8 +60,6 @@ def test_the_hammer_test_modes_agree_with_the_band_pass_decay_references():
 
 
 def test_the_slab_mode_agrees_with_the_efdd_reference():
-    if not (REAL / "slab_modes.csv").exists():
-        pytest.skip("slab_modes.csv is written by analyse.sh once identify has --excitation")
     # Frequency within 2 %: on this walked-on floor the independent methods disagree among
     # themselves by 1.8 % (EFDD 17.65 Hz; pyOMA2 1.4.3's SSI-cov 17.73-17.76 Hz and FSDD
     # 17.97 Hz on the three axes). Damping within 1.5 x the EFDD's range over its bell widths

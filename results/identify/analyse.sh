@@ -17,11 +17,18 @@ hammer=($real/hammer.lvm --channels m_1,m_2 --start 100 --stop 8192 --orders 2:4
         --uncertainty 100)
 mstd-bench identify "${hammer[@]}" --plot $real/hammer.png > $real/hammer.txt
 mstd-bench identify "${hammer[@]}" --format csv > $real/hammer_modes.csv
+# The same hit with its force as the input: FIR Markov parameters (the record starts at rest),
+# the means removed (the sensors' offsets, 0.23 m/s2, are no response to the force).
+forced=($real/hammer.lvm --channels F,m_1,m_2 --input F --markov fir --detrend mean
+        --stop 8192 --orders 2:40:2)
 slab=($real/slab.csv --channels z --excitation ambient --orders 2:40:2)
 if mstd-bench identify --help | grep -q -- --excitation; then
+  mstd-bench identify "${forced[@]}" > $real/hammer_forced.txt
+  mstd-bench identify "${forced[@]}" --format csv > $real/hammer_forced_modes.csv
   mstd-bench identify "${slab[@]}" --plot $real/slab.png > $real/slab.txt
   mstd-bench identify "${slab[@]}" --format csv > $real/slab_modes.csv
 else
-  echo "analyse.sh: this mstd-bench has no --excitation; slab.csv not identified" >&2
+  echo "analyse.sh: this mstd-bench has no --excitation or --input;" \
+       "hammer_forced and slab not identified" >&2
 fi
 python $real/compare.py

@@ -1,8 +1,8 @@
 """Compare the modes ``mstd-bench identify`` found in the measured records with the references.
 
-For each record NAME with both ``reference_NAME.csv`` (reference.py) and ``NAME_modes.csv``
-(``identify --format csv``), every reference mode is paired with the identified mode nearest in
-frequency; ``comparison_NAME.csv`` and the markdown table ``comparison.md`` (in the README) are
+For each identification NAME with both its record's ``reference_*.csv`` (reference.py) and
+``NAME_modes.csv`` (``identify --format csv``), every reference mode is paired with the
+identified mode nearest in frequency; ``comparison_NAME.csv`` and the markdown table ``comparison.md`` (in the README) are
 written beside this file. Run from the repository root after analyse.sh's identify runs.
 """
 
@@ -10,8 +10,9 @@ import csv
 from pathlib import Path
 
 HERE = Path(__file__).parent
-RECORDS = (("hammer", "impact test, free response after the first hit"),
-           ("slab", "output-only record, --excitation ambient"))
+# (identification, reference): the hammer test is identified from its free response and, with
+# --input, from its force and response.
+RUNS = (("hammer", "hammer"), ("hammer_forced", "hammer"), ("slab", "slab"))
 
 
 def rows(path):
@@ -28,11 +29,11 @@ def modes(path):
     return list(seen.values())
 
 
-def pair(name):
+def pair(name, record):
     """Reference modes with their nearest identified mode, as comparison rows."""
     ours = modes(HERE / f"{name}_modes.csv")
     out = []
-    for ref in rows(HERE / f"reference_{name}.csv"):
+    for ref in rows(HERE / f"reference_{record}.csv"):
         fr, zr = float(ref["frequency_hz"]), float(ref["damping"])
         m = min(ours, key=lambda r: abs(float(r["frequency_hz"]) - fr))
         f, z = float(m["frequency_hz"]), float(m["damping"])
@@ -64,11 +65,11 @@ def markdown(table):
 
 if __name__ == "__main__":
     table = []
-    for name, _ in RECORDS:
+    for name, record in RUNS:
         if not (HERE / f"{name}_modes.csv").exists():
             print(f"skipped: {name}_modes.csv not written (see analyse.sh)")
             continue
-        part = pair(name)
+        part = pair(name, record)
         with open(HERE / f"comparison_{name}.csv", "w", encoding="utf-8", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(part[0]))
             w.writeheader()

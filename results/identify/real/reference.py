@@ -37,8 +37,10 @@ HERE = Path(__file__).parent
 # band (Hz), kept below half the distance to the neighbouring mode and wide enough that the
 # filter rings down faster than the mode. Not referenced: the pairs near 160.6/163 Hz and
 # 233.5/235.7 Hz, which no band separates from its neighbour (their band-pass fits disagree
-# between sensors and hits).
-HAMMER_MODES = ((19.76, 0.6), (21.14, 0.6), (339.7, 10.0), (461.1, 10.0))
+# between sensors and hits), and the mode near 461 Hz, 50 Hz below Nyquist, whose fits differ
+# by 0.36 Hz between the sensors (0.01 Hz or less for the modes kept): its band holds more
+# than one clean decay.
+HAMMER_MODES = ((19.76, 0.6), (21.14, 0.6), (339.7, 10.0))
 # First and second hit: samples kept (the impact is at sample 85 and 8276; 15 samples later
 # the force is back in its noise), at 1024 Hz.
 HAMMER_HITS = ((100, 8192), (8291, 16384))
