@@ -5,7 +5,8 @@ Four kinds of estimator:
 * **built-in** — the kernels of :mod:`bench.kernels` (ERA, MSTD and the rest of the family), run
   through :func:`bench.kernels.estimate_poles` so that they share the fast paths;
 * **peer** — another library's implementation behind an adapter in :mod:`bench.peers`
-  (``pip install 'mstd-bench[peers]'``);
+  (``pip install 'mstd-bench[peers]'``; the output-only peers koma and oma-python
+  ``'mstd-bench[oma-peers]'``);
 * **plugin** — a function named in a config's ``[estimate.plugins]`` table, as
   ``"package.module:function"`` (importable) or ``"path/to/file.py:function"`` (relative to the
   config's folder). A file is executed as a module of its own, and the estimator is what
@@ -544,12 +545,12 @@ def resolve(name: str, plugins: Mapping[str, str] | None = None,
 
         peer = peers[name]
         if not peers_module.available(name):
-            raise MethodError(f"{name!r} needs the {peer.distribution} package: pip install "
-                              "'mstd-bench[peers]'")
-        version = metadata.version(peer.distribution)
-        return Method(name, "peer", f"{peer.summary}, {peer.distribution} {version}",
+            needs = " and ".join(dict.fromkeys((peer.pypi, *peer.requires)))
+            raise MethodError(f"{name!r} needs {needs}: pip install 'mstd-bench[{peer.extra}]'")
+        version = metadata.version(peer.pypi)
+        return Method(name, "peer", f"{peer.summary}, {peer.pypi} {version}",
                       target=f"bench.peers:{peer.estimate.__name__}", version=version,
-                      sha256=_sha256(peers_module.__file__))
+                      sha256=_sha256(peers_module.__file__), excitations=peer.excitations)
     eps = _entry_points()
     if name in eps:
         ep = eps[name]

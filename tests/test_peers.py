@@ -22,7 +22,7 @@ from bench.kernels import era
 
 from .helpers import largest_gap, note_signal
 
-NAMES = tuple(peers.PEERS)
+NAMES = tuple(n for n, p in peers.PEERS.items() if p.excitations == ("impulse",))
 DT, SAMPLES, ORDER = 0.2, 200, 4
 
 
