@@ -397,15 +397,23 @@ def _pyoma2():
     silence those warnings for the rest of the process), sets the ``matplotlib`` logger's level
     above CRITICAL, and gives its ``pyoma2`` logger a console handler at INFO, which logs every
     Hankel matrix it builds: the first two are restored afterwards, and the ``pyoma2`` logger
-    is at WARNING while the adapter runs (its level restored after).
+    is at WARNING while the adapter runs (its level restored after). Its progress bars
+    (tqdm) would create a multiprocessing lock, a semaphore that a run's worker processes leave
+    behind ("leaked semaphore objects" at exit): where tqdm has no lock yet it is given a
+    thread lock (the bars are not shown anyway).
     """
     import logging
+    import threading
 
     before = np.geterr()
     mpl = logging.getLogger("matplotlib")
     mpl_level = mpl.level
     try:
         from pyoma2.functions import ssi
+        from tqdm import tqdm
+
+        if getattr(tqdm, "_lock", None) is None:
+            tqdm.set_lock(threading.RLock())
 
         own = logging.getLogger("pyoma2")
         own_level = own.level
@@ -559,7 +567,7 @@ def koma_covssi(y: np.ndarray, *, columns: int, order: int, dt: float, lags: int
     Hankel matrix transposed: for one output the two are equal and koma's poles are our
     ``ssi-cov``'s to rounding; for several its left subspace is our right one, the poles our
     ``next-mstd``'s. koma returns ``log(eig(A)) / dt``, which the adapter maps back by
-    ``exp(lambda dt)`` (to rounding). The automated pole selection and clustering of
+    ``exp(lambda dt)`` (to rounding; a negative real eigenvalue kept real, :func:`_discrete`). The automated pole selection and clustering of
     ``koma.clustering`` are not run.
 
     References
@@ -581,7 +589,7 @@ def koma_covssi(y: np.ndarray, *, columns: int, order: int, dt: float, lags: int
     def solve(record):
         lambd, _ = covssi(record, 1.0 / dt, i, [order], showinfo=False,
                           discard_conjugates=False, return_flat=False)
-        return np.exp(np.asarray(lambd[0], dtype=complex) * dt)
+        return _discrete(np.asarray(lambd[0], dtype=complex), dt)
 
     return _per_record(y, order, solve, (np.linalg.LinAlgError,))
 
@@ -670,6 +678,19 @@ def oma_python_covssi(y: np.ndarray, *, columns: int, order: int, dt: float, lag
         torch.set_num_threads(threads)
 
 
+def _discrete(s: np.ndarray, dt: float) -> np.ndarray:
+    """``z = exp(s dt)`` of a peer's continuous poles ``s = log(z) / dt``, real ones kept real.
+
+    A negative real eigenvalue comes back from ``log`` with ``Im(s dt) = pi``; ``exp`` would
+    give it an imaginary part of rounding (about 1e-17), which would make it an oscillatory
+    pole at the Nyquist frequency: within 1e-9 of ``pi`` it is made real again.
+    """
+    s = np.asarray(s, dtype=complex)
+    z = np.exp(s * dt)
+    nyquist = np.abs(np.abs(s.imag * dt) - np.pi) < 1e-9
+    return np.where(nyquist, z.real + 0j, z)
+
+
 def _rebuilt_poles(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
     """Discrete poles from natural frequencies (Hz) and damping ratios, conjugates paired.
 
@@ -680,7 +701,7 @@ def _rebuilt_poles(f: np.ndarray, zeta: np.ndarray, dt: float) -> np.ndarray:
     w = 2.0 * np.pi * np.asarray(f, dtype=float)
     zeta = np.clip(np.asarray(zeta, dtype=float), -1.0, 1.0)
     s = w * (-zeta + 1j * np.sqrt(1.0 - zeta**2))
-    z = np.where(w > 0, np.exp(s * dt), np.nan)
+    z = np.where(w > 0, _discrete(s, dt), np.nan)
     complex_ = np.flatnonzero(np.abs(z.imag) > 0)
     second = complex_[np.argsort(w[complex_], kind="stable")][1::2]
     z[second] = np.conj(z[second])

@@ -115,7 +115,11 @@ def test_rebuilt_poles_are_the_poles():
     f, zeta = np.abs(s) / (2 * np.pi), -s.real / np.abs(s)
     got = peers._rebuilt_poles(f, zeta, 0.2)
     assert _gap(got, z) < 1e-14
+    assert (got[4:].imag == 0).all()  # not oscillatory poles at the Nyquist frequency
     assert np.isnan(peers._rebuilt_poles(np.array([0.0, 1.0]), np.array([0.0, 0.1]), 0.2)[0])
+    # koma's continuous poles back to discrete ones: a negative real eigenvalue stays real
+    back = peers._discrete(np.log(z.astype(complex)) / 0.2, 0.2)
+    assert _gap(back, z) < 1e-14 and back[5].imag == 0
 
 
 @pytest.mark.parametrize("name", AMBIENT)

@@ -102,3 +102,32 @@ def test_committed_asymptotic_runs_judge_c5_as_the_readme_says(name):
     assert list(claims.verdict) == list(fresh.verdict)
     v = verdicts(fresh, cfg.sweep.snr_db[0]).set_index("claim").verdict
     assert list(v) == ["n/a"] * 4 + ["fails"]
+
+
+def test_committed_ambient_peers_run_is_ours_where_the_algorithm_is():
+    """results/peers-ambient: pyOMA2's SSI-dat is our ssi-dat and koma's covssi (one output) our
+    ssi-cov, cell for cell to rounding; pyOMA2's SSI-cov estimates the covariances from the data
+    Hankel matrix (each lag from the same N - L products, bench/peers.py), a different estimate:
+    where every realisation paired, its paired mean and RMS differences from ssi-cov are within a
+    tenth of ssi-cov's spread, and not zero."""
+    d = ROOT / "results" / "peers-ambient"
+    cfg = load_config(ROOT / "configs" / "peers-ambient.toml")
+    assert json.loads((d / "manifest.json").read_text())["status"] == "complete"
+    s = pd.read_csv(d / "summary.csv").set_index(["snr_db", "columns", "mode"])
+    cells = len(cfg.sweep.snr_db) * len(cfg.sweep.columns) * len(cfg.signal.modes)
+    assert (s.method.value_counts() == cells).all() and set(s.method) == set(cfg.estimate.methods)
+    stats = ("mean_damping", "rms_damping", "mean_frequency_hz", "rms_frequency_hz")
+    for peer, ours in (("pyoma2-ssi-dat", "ssi-dat"), ("koma-covssi", "ssi-cov")):
+        a, b = s[s.method == peer], s[s.method == ours]
+        assert (a.failures == b.failures).all() and (a.misidentified == b.misidentified).all()
+        for col in stats:
+            assert (a[col] - b[col]).abs().max() < 1e-12, (peer, col)
+    diff = pd.read_csv(d / "differences.csv").set_index(["snr_db", "columns", "mode"])
+    other = diff[(diff.method == "pyoma2-ssi-cov") & (diff.reference == "ssi-cov")]
+    full = other[other.paired == cfg.sweep.realisations]
+    assert len(full) >= cells // 2
+    ref = s[s.method == "ssi-cov"].loc[full.index]
+    assert (full.diff_mean_damping.abs() < 0.1 * ref.std_damping).all()
+    assert (full.diff_rms_damping.abs() < 0.1 * ref.rms_damping).all()
+    assert (full.diff_mean_frequency_hz.abs() < 0.1 * ref.std_frequency_hz).all()
+    assert full.diff_mean_damping.abs().max() > 1e-6
