@@ -567,8 +567,8 @@ def koma_covssi(y: np.ndarray, *, columns: int, order: int, dt: float, lags: int
     Hankel matrix transposed: for one output the two are equal and koma's poles are our
     ``ssi-cov``'s to rounding; for several its left subspace is our right one, the poles our
     ``next-mstd``'s. koma returns ``log(eig(A)) / dt``, which the adapter maps back by
-    ``exp(lambda dt)`` (to rounding; a negative real eigenvalue kept real, :func:`_discrete`). The automated pole selection and clustering of
-    ``koma.clustering`` are not run.
+    ``exp(lambda dt)`` (to rounding; a negative real eigenvalue kept real, :func:`_discrete`).
+    The automated pole selection and clustering of ``koma.clustering`` are not run.
 
     References
     ----------

@@ -50,7 +50,8 @@ def _records(outputs: int, records: int = 3, seed: int = 4) -> tuple[np.ndarray,
 def _gap(a, b) -> float:
     """Largest difference of two batches of poles, each row sorted (real, then imaginary part)."""
     a, b = np.atleast_2d(a), np.atleast_2d(b)
-    return float(max(np.abs(np.sort_complex(x) - np.sort_complex(w)).max() for x, w in zip(a, b, strict=True)))
+    return float(max(np.abs(np.sort_complex(x) - np.sort_complex(w)).max()
+                     for x, w in zip(a, b, strict=True)))
 
 
 def _call(name, y, dt, references=None, columns=C, order=ORDER):
