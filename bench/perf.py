@@ -9,7 +9,9 @@ Every figure is measured in the same process run, on the same grid and the same 
   gives two simultaneous workers;
 * memory: peak resident memory of a one-grid-point run at two realisation counts, each in a
   fresh subprocess (the run keeps only its per-realisation results, so memory should stay flat);
-* scaling: time per estimate against the record length N (c = N / 2) and against realisations.
+* scaling: time per estimate against the record length N (c = N / 2) and against realisations;
+* ambient: the output-only path (simulation, correlations, NExT and SSI) batched against a
+  plain per-record loop, and the installed OMA peers' speed beside ours (:func:`ambient`).
 
 No timing is ever asserted by a test; CI may run ``--quick`` for the code path only.
 """
@@ -379,6 +381,156 @@ def studies(configs: dict[str, Config], log: Callable[[str], None],
     return rows
 
 
+def _ambient_poles(config: Config, batched: bool) -> dict[str, np.ndarray]:
+    """Every estimate of an ambient study, from records drawn here: (snr, R, columns, order).
+
+    ``batched``: the realisations' records drawn at once and each column count's estimators
+    run on all of them together (``algorithm = "fast"``); otherwise the plain per-record loop,
+    one realisation's records drawn at a time and the estimators on one record at a time by
+    the batched LAPACK path of one matrix (``"svd"``). The same records either way (realisation
+    k's come from ``(seed, k)`` alone).
+    """
+    from .kernels.ambient import estimate_ambient
+    from .signals import ambient_records
+
+    sig, sw, est = config.signal, config.sweep, config.estimate
+    sigma = config.noise_sigma()
+    methods = tuple(m for m in est.methods if m in _AMBIENT_BUILTINS)
+    out = {m: np.empty((len(sw.snr_db), sw.realisations, len(sw.columns), est.order), complex)
+           for m in methods}
+    if batched:
+        y = ambient_records(sig, sw.seed, range(sw.realisations), sigma)
+        for j, c in enumerate(sw.columns):
+            got = estimate_ambient(y, c, est.order, methods, est.references, est.lag_count(c),
+                                   "fast")
+            for m in methods:
+                out[m][:, :, j] = got[m].poles
+        return out
+    for k in range(sw.realisations):
+        y = ambient_records(sig, sw.seed, [k], sigma)
+        for j, c in enumerate(sw.columns):
+            for i in range(len(sw.snr_db)):
+                got = estimate_ambient(y[i, 0], c, est.order, methods, est.references,
+                                       est.lag_count(c), "svd")
+                for m in methods:
+                    out[m][i, k, j] = got[m].poles
+    return out
+
+
+#: The built-in ambient estimators (``bench.methods.AMBIENT``), timed by :func:`ambient`.
+_AMBIENT_BUILTINS = ("next-era", "next-mstd", "ssi-cov", "ssi-dat")
+
+
+def _largest_pole_gap(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> tuple[float, int]:
+    """Largest difference of two runs' poles (each row sorted), and the NaN-pattern count."""
+    gap, nans = 0.0, 0
+    for m in a:
+        x = np.sort_complex(a[m].reshape(-1, a[m].shape[-1]))
+        y = np.sort_complex(b[m].reshape(-1, b[m].shape[-1]))
+        d = np.abs(x - y)
+        finite = np.isfinite(d)
+        gap = max(gap, float(d[finite].max()) if finite.any() else 0.0)
+        nans += int((np.isnan(x) != np.isnan(y)).sum())
+    return gap, nans
+
+
+def _ambient_grid(config: Config, quick: bool) -> Config:
+    """The ambient study perf times: 50 realisations (4, two column counts, one SNR if quick)."""
+    sw = config.sweep
+    if quick:
+        return _variant(config, "fast", realisations=min(sw.realisations, 4),
+                        columns=sw.columns[:2], snr=sw.snr_db[:1])
+    return _variant(config, "fast", realisations=min(sw.realisations, 50))
+
+
+def ambient(config: Config, log: Callable[[str], None], repeats: int = 3,
+            min_seconds: float = 10.0, peer_records: int = 10) -> list[dict]:
+    """The ambient path: batched against the plain per-record loop, and the OMA peers' speed.
+
+    ``ambient`` rows: the study's grid (simulation, correlation functions and every built-in
+    ambient estimator) by the plain per-record loop and batched (:func:`_ambient_poles`), in
+    ``repeats`` interleaved rounds, each variant repeated for at least ``min_seconds``;
+    estimates per second, the speed-up against the loop (``speedup_vs_loop``, the ratio of
+    median times, and each round's own), and the largest pole difference between the two.
+    A ``simulation`` row times drawing the records alone (its share of both). ``ambient_peers``
+    rows: each installed output-only peer (:mod:`bench.peers`) on ``peer_records`` records
+    of the study's first column count and SNR, one record at a time as the peers work, beside
+    our built-ins batched on the same records (variant ``ours``); records per second. Peers the
+    study's lags or references do not suit are left out. Nothing here is asserted by a test.
+    """
+    from . import peers
+    from .kernels.ambient import estimate_ambient
+    from .signals import ambient_records
+
+    sig, sw, est = config.signal, config.sweep, config.estimate
+    methods = tuple(m for m in est.methods if m in _AMBIENT_BUILTINS)
+    n = len(methods) * len(sw.snr_db) * len(sw.columns) * sw.realisations
+    base = {"estimates": n, "samples": sig.samples, "realisations": sw.realisations,
+            "repeats": repeats}
+
+    def sampled(fn) -> tuple[object, float]:
+        t0, runs = time.perf_counter(), 0
+        while True:
+            res = fn()
+            runs += 1
+            elapsed = time.perf_counter() - t0
+            if elapsed >= min_seconds:
+                return res, elapsed / runs
+
+    times: dict[str, list[float]] = {"loop": [], "batched": [], "simulation": []}
+    results = {}
+    sigma = config.noise_sigma()
+    for rnd in range(repeats):
+        for variant in times:
+            log(f"ambient round {rnd + 1}/{repeats}: {variant}, {n} estimates ...")
+            if variant == "simulation":
+                _, t = sampled(lambda: ambient_records(sig, sw.seed, range(sw.realisations),
+                                                       sigma))
+            else:
+                results[variant], t = sampled(
+                    lambda v=variant: _ambient_poles(config, batched=v == "batched"))
+            times[variant].append(t)
+    gap, nans = _largest_pole_gap(results["batched"], results["loop"])
+    loop_t = np.array(times["loop"])
+    rows = []
+    for variant, ts in times.items():
+        ts = np.array(ts)
+        ratio = loop_t / ts
+        row = {"section": "ambient", "variant": variant, "jobs": 1,
+               "seconds": float(np.median(ts)), "seconds_min": float(ts.min()),
+               "seconds_max": float(ts.max()), **base,
+               "columns": len(sw.columns),
+               "speedup_vs_loop": float(np.median(loop_t) / np.median(ts)),
+               "round_speedup_median": float(np.median(ratio)),
+               "round_speedup_min": float(ratio.min()), "round_speedup_max": float(ratio.max())}
+        if variant == "batched":
+            row.update(max_abs_diff_poles=gap, nan_pattern_differences=nans)
+        rows.append(row)
+    c, lags = sw.columns[0], est.lag_count(sw.columns[0])
+    y = ambient_records(sig, sw.seed, range(min(peer_records, sw.realisations)), sigma[:1])[0]
+    t0 = time.perf_counter()
+    estimate_ambient(y, c, est.order, methods, est.references, lags, "fast")
+    rows.append({"section": "ambient_peers", "variant": "ours", "study": "+".join(methods),
+                 "jobs": 1, "seconds": time.perf_counter() - t0, "estimates": len(y) * len(methods),
+                 "samples": sig.samples, "realisations": len(y), "columns": c})
+    for name, peer in peers.PEERS.items():
+        if peer.excitations != ("ambient",) or not peers.available(name):
+            continue
+        args = dict(columns=c, order=est.order, dt=sig.dt, lags=lags, references=est.references)
+        try:
+            peer.estimate(y[:1].copy(), **args)  # first use: its imports are not timed
+        except ValueError as exc:
+            log(f"ambient peer {name}: not timed ({exc})")
+            continue
+        log(f"ambient peer {name}: {len(y)} records ...")
+        t0 = time.perf_counter()
+        peer.estimate(y.copy(), **args)
+        rows.append({"section": "ambient_peers", "variant": name, "study": name, "jobs": 1,
+                     "seconds": time.perf_counter() - t0, "estimates": len(y),
+                     "samples": sig.samples, "realisations": len(y), "columns": c})
+    return rows
+
+
 #: What ``mstd-bench perf`` writes into its output directory.
 OUTPUTS = ("perf.csv", "perf.json")
 
@@ -449,6 +601,19 @@ def report(table: pd.DataFrame, grid: str, quick: bool) -> list[str]:
         lines.append(f"study {r.study}: fast {r.estimates_per_second:.0f} estimates/s, "
                      f"{r.study_speedup:.1f}x its batched-LAPACK path (largest difference "
                      f"{r.max_abs_diff_damping:.1e})")
+    amb = table[table.section == "ambient"].set_index("variant")
+    if len(amb):
+        b = amb.loc["batched"]
+        lines.append(f"ambient (simulation, correlations, NExT and SSI), {int(b.estimates)} "
+                     f"estimates: batched {b.estimates_per_second:.0f} estimates/s, "
+                     f"{b.speedup_vs_loop:.1f}x the plain per-record loop "
+                     f"[{_span(b, 'round_speedup')}]; drawing the records alone "
+                     f"{amb.loc['simulation'].seconds / b.seconds:.0%} of the batched time; "
+                     f"largest pole difference {b.max_abs_diff_poles:.1e}")
+    for r in table[table.section == "ambient_peers"].itertuples():
+        lines.append(f"ambient {r.variant} ({r.study}): {r.estimates_per_second:.0f} "
+                     f"estimates/s on {int(r.realisations)} records of {int(r.samples):,} "
+                     f"samples, c = {int(r.columns)}")
     for r in table[table.section == "identify"].itertuples():
         peak = (f", peak {r.peak_rss_mib:.0f} MiB" if getattr(r, "peak_rss_mib", np.nan)
                 == getattr(r, "peak_rss_mib", np.nan) else "")
@@ -493,9 +658,11 @@ def table(rows: list[dict]) -> pd.DataFrame:
     base = df[(df.section == "throughput") & (df.variant == "loop")]
     if len(base):
         # the ratio of median times; per-round ratios are in round_speedup*
+        # (the ambient section's rows carry their own, against the ambient loop)
+        own = df["speedup_vs_loop"] if "speedup_vs_loop" in df else np.nan
         df["speedup_vs_loop"] = np.where(df.section == "throughput",
                                          df["estimates_per_second"]
-                                         / base["estimates_per_second"].iloc[0], np.nan)
+                                         / base["estimates_per_second"].iloc[0], own)
     return nullable_integers(df, INTEGER_COLUMNS)
 
 
@@ -639,6 +806,8 @@ def benchmark(config: Config, name: str, out: Path | None, *, quick: bool = Fals
                         if r["section"] == "throughput" and r["variant"] == "loop")
     rows += process(cfg, loop_seconds, rounds, 2, log)
     rows += studies({n: load_config(shipped(n)) for n in ("methods", "mimo")}, log, quick=quick)
+    rows += ambient(_ambient_grid(load_config(shipped("ambient")), quick), log, repeats=rounds,
+                    min_seconds=0.0 if quick else 10.0, peer_records=2 if quick else 10)
     rows += identify_speed(samples=(10_000,) if quick else (10_000, 100_000),
                            channels=(1,) if quick else (1, 3), repeats=1 if quick else 5, log=log)
     rows += startup(3 if quick else 7, log)

@@ -54,3 +54,53 @@ def test_an_interrupted_identify_benchmark_leaves_no_scratch(tmp_path, monkeypat
     with pytest.raises(KeyboardInterrupt):
         perf.identify_speed(samples=(500,), channels=(1,), order=4, repeats=1)
     assert list(tmp_path.iterdir()) == []
+
+
+def _tiny_ambient(**estimate):
+    from bench.config import parse_config
+
+    return parse_config({
+        "name": "tiny-ambient",
+        "signal": {"excitation": "ambient", "samples": 600, "dt": 0.2, "frequency_unit": "rad/s",
+                   "modes": [{"frequency": 1.0, "damping": 0.02},
+                             {"frequency": 1.2, "damping": 0.02}]},
+        "sweep": {"columns": [6, 9], "snr_db": [10.0, 0.0], "realisations": 3, "seed": 2},
+        "estimate": {"methods": ["next-era", "next-mstd", "ssi-cov", "ssi-dat"], "order": 4,
+                     "reference": "next-mstd", **estimate}})
+
+
+def test_the_ambient_loop_and_batched_paths_give_the_runs_poles():
+    """Oracle: both are the run's own estimates (bench.sweep's records, the fast kernels)."""
+    import numpy as np
+
+    from bench.kernels.ambient import estimate_ambient
+    from bench.sweep import records
+
+    cfg = _tiny_ambient()
+    loop, batched = perf._ambient_poles(cfg, False), perf._ambient_poles(cfg, True)
+    y = records(cfg, 0, 3)
+    for j, c in enumerate(cfg.sweep.columns):
+        run = estimate_ambient(y, c, 4, tuple(loop), None, 2 * c + 1)
+        for m in loop:
+            np.testing.assert_array_equal(batched[m][:, :, j], run[m].poles)
+    gap, nans = perf._largest_pole_gap(batched, loop)
+    assert gap < 1e-9 and nans == 0
+
+
+def test_the_ambient_section_rows(monkeypatch):
+    """The section's rows for a tiny grid, one round, no minimum duration (nothing timed is
+    asserted): the loop, batched and simulation rows, and one row per installed OMA peer
+    beside ours."""
+    from bench import peers
+
+    lines = []
+    rows = perf.ambient(_tiny_ambient(), lines.append, repeats=1, min_seconds=0.0, peer_records=2)
+    amb = {r["variant"]: r for r in rows if r["section"] == "ambient"}
+    assert set(amb) == {"loop", "batched", "simulation"}
+    assert amb["batched"]["estimates"] == 4 * 2 * 2 * 3 and amb["batched"]["max_abs_diff_poles"] < 1e-9
+    installed = [n for n, p in peers.PEERS.items() if p.excitations == ("ambient",)
+                 and peers.available(n)]
+    got = [r["variant"] for r in rows if r["section"] == "ambient_peers"]
+    assert got == ["ours", *installed]
+    table = perf.table(rows)
+    assert (table[table.section == "ambient"].speedup_vs_loop > 0).all()
