@@ -374,13 +374,17 @@ def _ambient_rule(samples: int, estimate: Estimate, outputs: int):
 
     The lags ``L`` (``estimate.lag_count(c)``) must leave a sample, ``L <= N - 1``, and suit the
     correlation Hankel matrix of the built-in methods
-    (:func:`bench.kernels.ambient.check_lag_columns`) and SSI-dat's data Hankel matrix
-    (:func:`bench.kernels.ambient.check_ssi_dat`). The counts that pass form an interval.
+    (:func:`bench.kernels.ambient.check_lag_columns`), SSI-dat's data Hankel matrix
+    (:func:`bench.kernels.ambient.check_ssi_dat`) and the output-only peers' block matrices
+    (:func:`bench.peers.check_ambient`). The counts that pass form an interval.
     """
     from .kernels.ambient import check_lag_columns, check_ssi_dat
 
+    from .peers import check_ambient
+
     refs = outputs if estimate.references is None else len(estimate.references)
     built = tuple(m for m in estimate.methods if m in AMBIENT)
+    peers = tuple(m.name for m in estimate.external if m.kind == "peer")
     how = "estimate.lags" if estimate.lags is not None else "2 c + 1 (the default lags)"
 
     def rule(c: int) -> str | None:
@@ -393,6 +397,9 @@ def _ambient_rule(samples: int, estimate: Estimate, outputs: int):
                 check_lag_columns(lags, c, estimate.order, outputs, refs, built)
             if "ssi-dat" in built:
                 check_ssi_dat(samples, lags, c, estimate.order, outputs, refs)
+            for name in peers:  # their block matrices' own needs (bench.peers)
+                check_ambient(name, samples, outputs, c, estimate.order, lags,
+                              estimate.references)
         except ValueError as exc:
             text = str(exc)
             return text.split(": ", 1)[1] if text.startswith(f"columns = {c}: ") else text

@@ -31,8 +31,8 @@ sample 0 first), ``lags`` the largest correlation lag ``L`` and ``references`` t
 channels (0-based output indices); the result as above. Each maps our ``c`` and ``L`` onto
 its own parameters (documented per adapter): all three take square block matrices with
 ``L = 2 c + 1`` (our default lags), ``c + 1`` block rows, and koma and oma-python take every
-output as a reference. A study that asks for other lags or references gets a ``ValueError``
-naming the value before any record runs. Orders are singular values kept (model order
+output as a reference. Other lags or references are a ``ValueError`` naming the value before
+any record runs, and a config error when a study is validated (:func:`check_ambient`). Orders are singular values kept (model order
 ``n``), as ours; the peers' automated mode selection (stabilisation diagrams, hard criteria,
 clustering) is not run: every adapter returns the ``order`` eigenvalues of the peer's state
 matrix at that order, as pyYeti's is run with every mode kept. How each peer's estimate
@@ -380,13 +380,32 @@ def _checked_ambient(y, columns, order, dt, lags, references, name: str, all_ref
                          f"{columns + 1} block rows, lags 2 c + 1 = {default_lags(columns)} "
                          "(the default [estimate] lags)")
     if all_references and refs != tuple(range(outputs)):
-        raise ValueError(f"references={refs!r}: {name} takes every output as a reference "
-                         f"(0 .. {outputs - 1}); leave [estimate] references out")
+        raise ValueError(f"references={refs!r} (output indices from 0): {name} takes every "
+                         f"one of the {outputs} outputs as a reference; leave [estimate] "
+                         "references out")
     if lags + extra_lags > samples - 1:
         raise ValueError(f"lags={lags}: {name} needs {lags + extra_lags} lags, at most "
                          f"samples - 1 = {samples - 1}")
     check_lag_columns(lags, columns, order, outputs, len(refs), ("ssi-cov",))
     return y, columns, order, float(dt), refs
+
+
+#: What each output-only peer needs beyond the contract (:func:`_checked_ambient`): every
+#: output a reference, and how many lags beyond ``L`` it estimates.
+_AMBIENT_RULES = {"pyoma2-ssi-cov": (False, 0), "pyoma2-ssi-dat": (False, 0),
+                  "koma-covssi": (True, 2), "oma-python-covssi": (True, 2)}
+
+
+def check_ambient(name: str, samples: int, outputs: int, columns: int, order: int, lags: int,
+                  references) -> None:
+    """Raise ``ValueError`` unless output-only peer ``name`` can run a study of this shape.
+
+    The check its adapter makes before any record runs (without importing its package), for a
+    config's validation.
+    """
+    all_references, extra = _AMBIENT_RULES[name]
+    _checked_ambient(np.empty((0, samples, outputs)), columns, order, 1.0, lags, references,
+                     name, all_references, extra)
 
 
 @contextlib.contextmanager
@@ -430,7 +449,7 @@ def _pyoma2():
 def _pyoma2_poles(y, columns, order, dt, lags, references, method: str, name: str) -> np.ndarray:
     """pyOMA2's SSI (``method``, "cov" or "dat") on each record (:func:`pyoma2_ssi_cov`)."""
     y, columns, order, dt, refs = _checked_ambient(y, columns, order, dt, lags, references,
-                                                   name, all_references=False)
+                                                   name, *_AMBIENT_RULES[name])
     br = columns + 1
     with _pyoma2() as ssi:
 
@@ -580,8 +599,7 @@ def koma_covssi(y: np.ndarray, *, columns: int, order: int, dt: float, lags: int
        Processing 13(2), 193-216 (1999).
     """
     y, columns, order, dt, _ = _checked_ambient(y, columns, order, dt, lags, references,
-                                                "koma-covssi", all_references=True,
-                                                extra_lags=2)
+                                                "koma-covssi", *_AMBIENT_RULES["koma-covssi"])
     from koma.oma import covssi
 
     i = columns + 1
@@ -654,8 +672,7 @@ def oma_python_covssi(y: np.ndarray, *, columns: int, order: int, dt: float, lag
     .. [2] oma-python (``dynoma``) 0.1.1, https://pypi.org/project/oma-python/
     """
     y, columns, order, dt, _ = _checked_ambient(y, columns, order, dt, lags, references,
-                                                "oma-python-covssi", all_references=True,
-                                                extra_lags=2)
+                                                "oma-python-covssi", *_AMBIENT_RULES["oma-python-covssi"])
     import torch
     from dynoma import CovSSI
     from dynoma.exceptions import ModalIdentificationError

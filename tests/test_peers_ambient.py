@@ -200,7 +200,7 @@ def test_bad_arguments_are_named(name, kwargs, needle):
 
 @pytest.mark.parametrize("name", ["koma-covssi", "oma-python-covssi"])
 def test_every_output_a_reference(name):
-    with pytest.raises(ValueError, match=r"references=\(0,\): .* takes every output"):
+    with pytest.raises(ValueError, match=r"references=\(0,\) .* takes every one of the 2 outputs"):
         peers.PEERS[name].estimate(np.zeros((1, 300, 2)), columns=C, order=ORDER, dt=0.2,
                                    lags=2 * C + 1, references=(0,))
 
@@ -220,3 +220,21 @@ def test_registry_declares_them_ambient_and_names_the_extra(monkeypatch):
         methods.resolve("oma-python-covssi")
     with pytest.raises(methods.MethodError, match=r"needs pyoma-2: pip install 'mstd-bench\[peers\]'"):
         methods.resolve("pyoma2-ssi-dat")
+
+
+def test_a_study_the_peers_cannot_run_is_a_config_error():
+    """Caught when the config is read (exit 2, before any work), not by the run."""
+    _peer("pyoma2-ssi-dat")
+    from bench.config import ConfigError, parse_config
+
+    doc = {"name": "x",
+           "signal": {"excitation": "ambient", "samples": 2000, "dt": 0.2,
+                      "modes": [{"frequency": 1.0, "damping": 0.02}]},
+           "sweep": {"columns": [20], "snr_db": [10.0], "realisations": 2, "seed": 1},
+           "estimate": {"methods": ["ssi-cov", "pyoma2-ssi-dat"], "order": 2,
+                        "reference": "ssi-cov"}}
+    parse_config(doc)
+    doc["estimate"]["lags"] = 60
+    with pytest.raises(ConfigError, match=r"sweep.columns = 20: lags=60: pyoma2-ssi-dat takes "
+                                          r"square block matrices of c \+ 1 = 21"):
+        parse_config(doc)
