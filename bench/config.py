@@ -379,7 +379,6 @@ def _ambient_rule(samples: int, estimate: Estimate, outputs: int):
     (:func:`bench.peers.check_ambient`). The counts that pass form an interval.
     """
     from .kernels.ambient import check_lag_columns, check_ssi_dat
-
     from .peers import check_ambient
 
     refs = outputs if estimate.references is None else len(estimate.references)

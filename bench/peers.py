@@ -31,8 +31,9 @@ sample 0 first), ``lags`` the largest correlation lag ``L`` and ``references`` t
 channels (0-based output indices); the result as above. Each maps our ``c`` and ``L`` onto
 its own parameters (documented per adapter): all three take square block matrices with
 ``L = 2 c + 1`` (our default lags), ``c + 1`` block rows, and koma and oma-python take every
-output as a reference. Other lags or references are a ``ValueError`` naming the value before
-any record runs, and a config error when a study is validated (:func:`check_ambient`). Orders are singular values kept (model order
+output as a reference. Other lags or references are a ``ValueError`` naming the value
+before any record runs, and a config error when a study is validated
+(:func:`check_ambient`). Orders are singular values kept (model order
 ``n``), as ours; the peers' automated mode selection (stabilisation diagrams, hard criteria,
 clustering) is not run: every adapter returns the ``order`` eigenvalues of the peer's state
 matrix at that order, as pyYeti's is run with every mode kept. How each peer's estimate
