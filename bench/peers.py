@@ -659,7 +659,9 @@ def oma_python_covssi(y: np.ndarray, *, columns: int, order: int, dt: float, lag
     an exponential window it does not correct for, so each pole is ``exp(-0.75 dt)`` times its
     unwindowed value in the noise-free limit (the decay rate raised by 0.75 1/s, the damping
     by about ``0.75 / w``). It casts ``O`` to single precision (``complex64``) before the
-    shift, so its poles carry about 1e-7 of rounding. It returns natural frequencies ``f``
+    shift, so its poles carry about 1e-7 of rounding, and a record whose peak nears single
+    precision's range (about 1e37 for the Note's record) overflows it: a NaN row, where our
+    kernels rescale. It returns natural frequencies ``f``
     (Hz) and damping ratios ``zeta`` (%), not poles: the adapter rebuilds ``s = 2 pi f
     (-zeta + i sqrt(1 - zeta^2))`` and ``z = exp(s dt)`` and gives the second of each pair,
     in order of frequency, the conjugate. ``torch`` runs on one thread during the call (the
@@ -689,9 +691,14 @@ def oma_python_covssi(y: np.ndarray, *, columns: int, order: int, dt: float, lag
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
+    # warnings.catch_warnings changes process-wide state: run adapters in processes, not threads
     try:
-        return _per_record(y, order, solve, (np.linalg.LinAlgError, ModalIdentificationError,
-                                             RuntimeError))
+        with warnings.catch_warnings():
+            # scipy's correlate warns when an overflowed correlation is inf (a failure, counted)
+            warnings.filterwarnings("ignore", message="Use of fft convolution on input with NAN",
+                                    category=RuntimeWarning)
+            return _per_record(y, order, solve, (np.linalg.LinAlgError,
+                                                 ModalIdentificationError, RuntimeError))
     finally:
         torch.set_num_threads(threads)
 

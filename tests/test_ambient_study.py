@@ -243,7 +243,7 @@ def test_the_suite_runs_the_estimators_of_its_scenarios_families():
     docs = scenario_docs(shipped("suite/note.toml").parent)
     every, _ = contenders()
     chosen = [m.name for m in for_scenarios(every, docs.values())]
-    assert [m.name for m in every if m.excitations == ("ambient",)] == \
+    assert [m.name for m in every if m.excitations == ("ambient",) and m.builtin] == \
         ["next-era", "next-mstd", "ssi-cov", "ssi-dat"]
     assert chosen == [m.name for m in every if "impulse" in m.excitations]
     ambient = {"signal": {"excitation": "ambient"}}
