@@ -456,8 +456,18 @@ def ambient(config: Config, log: Callable[[str], None], repeats: int = 3,
     rows: each installed output-only peer (:mod:`bench.peers`) on ``peer_records`` records
     of the study's first column count and SNR, one record at a time as the peers work, beside
     our built-ins batched on the same records (variant ``ours``); records per second. Peers the
-    study's lags or references do not suit are left out. Nothing here is asserted by a test.
+    study's lags or references do not suit are left out. Everything runs on one BLAS thread,
+    as a run's workers do. Nothing here is asserted by a test.
     """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return _ambient_rows(config, log, repeats, min_seconds, peer_records)
+
+
+def _ambient_rows(config: Config, log: Callable[[str], None], repeats: int, min_seconds: float,
+                  peer_records: int) -> list[dict]:
+    """:func:`ambient`'s rows, timed in this thread."""
     from . import peers
     from .kernels.ambient import estimate_ambient
     from .signals import ambient_records
