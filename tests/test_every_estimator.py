@@ -3,8 +3,8 @@
 The estimators: the built-ins by batched LAPACK (``svd``, :data:`bench.kernels.ESTIMATORS`),
 by one plain SVD per record (``loop``, :data:`bench.kernels.LOOP_ESTIMATORS`) and by the fast
 Gram paths (``fast``, :func:`bench.kernels.estimate_poles`), block-Hankel ERA and MSTD on the
-same three paths (``mimo-*``), and the peers of :mod:`bench.peers` (skipped where their package
-is not installed).
+same three paths (``mimo-*``), and the impulse peers of :mod:`bench.peers` (skipped where their
+package is not installed).
 """
 
 from __future__ import annotations
@@ -74,7 +74,9 @@ EVERY = {
     **{f"mimo-{m}-fast": Estimator(_fast(m), mimo=True, exact=True, nested=False,
                                      blocked=True)
        for m in MIMO_ESTIMATORS},
-    **{n: Estimator(_peer(n), exact=True, nested=False) for n in peers.PEERS},
+    # the output-only peers take stationary records, not impulse responses: test_peers_ambient
+    **{n: Estimator(_peer(n), exact=True, nested=False) for n, p in peers.PEERS.items()
+       if p.excitations == ("impulse",)},
 }
 CASES = [pytest.param(e, id=name) for name, e in EVERY.items()]
 
