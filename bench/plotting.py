@@ -524,7 +524,9 @@ def _symlog(ax, axis: str) -> None:
         return
     scale = (ax.xaxis if axis == "x" else ax.yaxis).get_transform()
     a, b = scale.transform([lo, hi])
-    pad = 0.06 * (b - a) if b > a else 1.0
+    if not b > a:  # one value, or none (a panel whose differences are all NaN): the defaults
+        return
+    pad = 0.06 * (b - a)
     limits = scale.inverted().transform([a - pad, b + pad])
     (ax.set_xlim if axis == "x" else ax.set_ylim)(*limits)
 

@@ -277,3 +277,22 @@ def test_the_note_figure_keeps_its_layout(tmp_path):
     assert [t for what, t, _ in texts if what == "panel title"] == ["mode = 1"] * 2 + \
         ["mode = 2"] * 2
     assert Image.open(tmp_path / "fig1.png").size == (1650, math.ceil(150 * (0.6 + 0.3 + 6.6)))
+
+
+def test_a_panel_whose_differences_are_all_nan_is_drawn_empty(tmp_path):
+    """Several methods' differences share a symmetric log axis; a mode no method resolved in two
+    realisations has no difference at all, and its panel is drawn with the default limits (the
+    padding, applied to an empty or one-point range in the scale's coordinates, overflowed to
+    infinite limits, and the run failed while drawing its figures)."""
+    methods = ("era", "mstd", "kung", "ls")
+    _, differences = _tables(columns=(100,), snrs=(10.0,), methods=methods)
+    cols = [c for c in differences if c.startswith("diff_")]
+    differences.loc[differences["mode"] == 2, cols] = np.nan
+    fig = plotting.plot_differences(differences)
+    texts = _check_readable(fig, tmp_path / "d")
+    assert texts and all(np.isfinite(ax.get_xlim()).all() for ax in fig.axes)
+    # one finite value in the panel (no interval): the same
+    one = differences.copy()
+    one.loc[(one["mode"] == 2) & (one.method == "era"), "diff_mean_damping"] = 1e-3
+    fig = plotting.plot_differences(one)
+    assert all(np.isfinite(ax.get_xlim()).all() for ax in fig.axes)
