@@ -1,15 +1,19 @@
 """The leaderboard: every available estimator on a shipped suite of scenarios.
 
 Each scenario is a study config in ``configs/suite/`` (one SNR, one column count, 200
-realisations): the Note's case, close modes, well-separated modes, high damping, a short
-record, AR(1) noise, 0 dB, three modes and a 2 x 2 MIMO record. :func:`run_suite` runs each with
-every estimator that applies (built-in, installed peers, entry points and the plugins given),
-each scenario into a run directory of its own (so an interrupted suite resumes), and
-:func:`leaderboard` reduces the runs to one table: per (scenario, method, mode), the rates of
-failure, misidentification and resolution, bias and RMS error of the damping ratio over
-sqrt(CRB) (where the bound is informative) and the estimator's speed, with a status. An
-estimator that does not handle a scenario (a SISO-only estimator on the MIMO record) is listed
-as not applicable, not dropped.
+realisations). Nine are free decays (``[signal] excitation = "impulse"``): the Note's case, close
+modes, well-separated modes, high damping, a short record, AR(1) noise, 0 dB, three modes and a
+2 x 2 MIMO record; six are ambient records (``"ambient"``): the Note's two modes under one white
+force, close modes, a three-storey shear frame seen at its three floors, a short record of few
+cycles, -10 dB and high damping. :func:`run_suite` runs each with every estimator that applies
+(built-in, installed peers, entry points and the plugins given), each scenario into a run
+directory of its own (so an interrupted suite resumes), and :func:`leaderboard` reduces the runs
+to one table: per (scenario, method, mode), the rates of failure, misidentification and
+resolution, bias and RMS error of the damping ratio over sqrt(CRB) (where the bound is
+informative) and the estimator's speed, with a status. An estimator that does not handle a
+scenario (a SISO-only estimator on the MIMO record, an estimator of impulse responses on an
+ambient record) is listed as not applicable, not dropped. :func:`rankings` ranks the estimators
+of each family of records on the cells they all scored, never across families.
 """
 
 from __future__ import annotations
@@ -31,23 +35,34 @@ from .store import LOCK, SUMMARY, TIMING, read_run
 
 #: The scenarios, in the leaderboard's order (files ``<name>.toml`` of the suite directory).
 SCENARIOS = ("note", "close-modes", "separated", "high-damping", "short-record", "ar1-noise",
-             "low-snr", "three-modes", "mimo")
+             "low-snr", "three-modes", "mimo", "ambient-note", "ambient-close-modes",
+             "ambient-shear-frame", "ambient-short-record", "ambient-low-snr",
+             "ambient-high-damping")
 #: leaderboard.csv's columns, in order.
 COLUMNS = ["scenario", "method", "mode", "kind", "status", "realisations", "failure_rate",
            "misidentified_rate", "resolution_rate", "resolution_rate_ci_low",
            "resolution_rate_ci_high", "bias_over_crb", "rms_over_crb", "rms_over_crb_ci_low",
            "rms_over_crb_ci_high", "frequency_rms_over_crb", "estimates_per_second",
-           "computed_with"]
+           "computed_with", "excitation"]
 #: The ratios to sqrt(CRB), left empty where the bound is uninformative.
 RATIOS = ["bias_over_crb", "rms_over_crb", "rms_over_crb_ci_low", "rms_over_crb_ci_high",
           "frequency_rms_over_crb"]
-#: A row's status, in the order of precedence a heatmap cell (all of a scenario's modes) takes.
+#: A row's status, in the order of precedence a heatmap cell (all of a scenario's modes) takes;
+#: an estimator is not applicable to a scenario for want of a MIMO form, or because it takes
+#: the records of the other family (:func:`not_applicable`).
 NOT_APPLICABLE = "not applicable: no MIMO form"
 UNINFORMATIVE = "bound uninformative"
 ALL_FAILED = "all failed"
 MISIDENTIFIED = "mostly misidentified"
 OK = "ok"
 STATUSES = (NOT_APPLICABLE, UNINFORMATIVE, ALL_FAILED, MISIDENTIFIED, OK)
+#: The status of an estimator that does not take a scenario's family of records, by family.
+NO_FORM = {"impulse": "not applicable: no impulse form", "ambient": "not applicable: no ambient form"}
+
+
+def not_applicable(status) -> bool:
+    """Whether a status says the estimator does not apply to the scenario (any reason)."""
+    return isinstance(status, str) and status.startswith("not applicable")
 #: What a suite directory holds besides its scenarios' run directories.
 SUITE_FILES = ("leaderboard.csv", "leaderboard.png", "leaderboard.pdf", "suite.json", LOCK)
 
@@ -166,7 +181,8 @@ def _speed(timing: pd.DataFrame, method: str) -> tuple[float, str]:
 
 
 def leaderboard(runs: Mapping[str, Path], methods: list[Method],
-                skipped: Mapping[str, list[Method]]) -> pd.DataFrame:
+                skipped: Mapping[str, list[Method]],
+                excitations: Mapping[str, str] | None = None) -> pd.DataFrame:
     """One row per (scenario, method, mode) from the scenarios' finished runs.
 
     ``failure_rate`` (no pole), ``misidentified_rate`` (a pole outside the mode's gate) and
@@ -178,15 +194,21 @@ def leaderboard(runs: Mapping[str, Path], methods: list[Method],
     says so, :func:`row_status`). ``estimates_per_second`` is the records per second of the
     computation that produced the method's estimates on one worker (``computed_with`` names
     the methods that shared it). Counts (``mode``, ``realisations``) are integers; a not
-    applicable row has mode 0 and no realisations.
+    applicable row has mode 0 and no realisations, and its status says why: the estimator
+    does not take the scenario's family of records (:data:`NO_FORM`), or it has no MIMO form.
+    ``excitation`` is the scenario's family of records, ``impulse`` or ``ambient``: from the
+    scenario's run, else from ``excitations`` (scenario -> family; default impulse).
     """
     rows = []
     kinds = {m.name: m.kind for m in methods}
+    excitations = dict(excitations or {})
     for scenario in dict.fromkeys([*runs, *skipped]):
         summary = timing = pd.DataFrame(columns=["method"])
         if scenario in runs:
             run = read_run(runs[scenario])
             summary, timing = run.table(SUMMARY), run.table(TIMING)
+            excitations[scenario] = run.config["signal"].get("excitation", "impulse")
+        family = excitations.get(scenario, "impulse")
         for method in dict.fromkeys(summary.method):
             speed, shared = _speed(timing, method)
             for r in summary[summary.method == method].itertuples():
@@ -210,15 +232,17 @@ def leaderboard(runs: Mapping[str, Path], methods: list[Method],
                     "rms_over_crb_ci_high": (r.rms_damping + t * r.se_rms_damping)
                     / r.crb_damping,
                     "frequency_rms_over_crb": r.efficiency_frequency_hz,
-                    "estimates_per_second": speed, "computed_with": shared}
+                    "estimates_per_second": speed, "computed_with": shared,
+                    "excitation": family}
                 row["resolution_rate_ci_low"], row["resolution_rate_ci_high"] = (
                     float(v) for v in wilson_interval(n, r.realisations))
                 if not informative:
                     row.update(dict.fromkeys(RATIOS, np.nan))
                 rows.append(row)
         for m in skipped.get(scenario, []):
+            why = NOT_APPLICABLE if family in m.excitations else NO_FORM[family]
             rows.append({"scenario": scenario, "method": m.name, "kind": m.kind, "mode": 0,
-                         "status": NOT_APPLICABLE, "computed_with": ""})
+                         "status": why, "computed_with": "", "excitation": family})
     board = pd.DataFrame(rows, columns=COLUMNS)
     return board.astype({"mode": "int64", "realisations": "Int64"})
 
@@ -234,12 +258,14 @@ def cell_states(board: pd.DataFrame) -> pd.DataFrame:
     """One row per (method, scenario): the heatmap cell's state and value.
 
     The state is the first of :data:`STATUSES` that any of the scenario's modes has (a cell is
-    ``ok`` only when every mode is); ``value`` is the RMS ratio averaged over the modes for an
+    ``ok`` only when every mode is; every not-applicable status counts as
+    :data:`NOT_APPLICABLE`); ``value`` is the RMS ratio averaged over the modes for an
     ``ok`` cell; ``unresolved`` the worst mode's failure plus misidentification rate.
     """
     out = []
     for (method, scenario), sel in board.groupby(["method", "scenario"], sort=False):
-        state = next(s for s in STATUSES if (sel.status == s).any())
+        status = sel.status.where(~sel.status.map(not_applicable), NOT_APPLICABLE)
+        state = next(s for s in STATUSES if (status == s).any())
         value = float(sel.rms_over_crb.mean()) if state == OK else np.nan
         unresolved = (sel.failure_rate + sel.misidentified_rate).max()
         out.append({"method": method, "scenario": scenario, "state": state, "value": value,
@@ -248,19 +274,46 @@ def cell_states(board: pd.DataFrame) -> pd.DataFrame:
 
 
 def ranking(board: pd.DataFrame) -> tuple[pd.Series, int]:
-    """Each estimator's median ``rms_over_crb`` over the cells every estimator scored.
+    """Each estimator's median ``rms_over_crb`` over the cells every ranked estimator scored.
 
-    A cell is a (scenario, mode) whose row is ``ok`` for every method of the leaderboard, so
-    that the medians are over the same cells (a method not applicable to a scenario, or with a
-    bound uninformative there, would otherwise be ranked on an easier set). Returns the
-    medians, best first, and the number of cells.
+    A cell is a (scenario, mode) whose row is ``ok`` for every ranked method, so that the
+    medians are over the same cells (a method not applicable to a scenario, or with a bound
+    uninformative there, would otherwise be ranked on an easier set). A method with no ``ok``
+    row at all (one that resolves no mode anywhere) cannot be ranked and is not let empty the
+    common set: its median is NaN, listed last. Returns the medians, best first, and the number
+    of cells. A leaderboard of both families has no common cell (no built-in estimator takes
+    both): :func:`rankings` ranks each family apart.
     """
     ok = board[board.status == OK]
-    methods = board.method.nunique()
+    ranked = ok.method.nunique()
     scored = ok.groupby(["scenario", "mode"]).method.nunique()
-    cells = scored[scored == methods].index
+    cells = scored[scored == ranked].index
     shared = ok.set_index(["scenario", "mode"]).loc[cells] if len(cells) else ok.iloc[:0]
-    return shared.groupby("method").rms_over_crb.median().sort_values(), len(cells)
+    medians = shared.groupby("method").rms_over_crb.median()
+    unranked = [m for m in dict.fromkeys(board.method) if m not in medians.index]
+    return pd.concat([medians.sort_values(), pd.Series(np.nan, index=unranked)]).rename(
+        "rms_over_crb"), len(cells)
+
+
+def rankings(board: pd.DataFrame) -> dict[str, tuple[pd.Series, int]]:
+    """:func:`ranking` within each family of records, impulse first: family -> (medians, cells).
+
+    A family's leaderboard is the rows of its scenarios (column ``excitation``; impulse where
+    a leaderboard has none) of the estimators that take its records (those not listed
+    ``not applicable: no <family> form`` there), so an estimator of ambient records is never
+    ranked against estimators of impulse responses, and each is ranked on the cells every
+    estimator of its family scored. A family no estimator takes is left out.
+    """
+    family = board.excitation.fillna("impulse") if "excitation" in board else \
+        pd.Series("impulse", index=board.index)
+    out = {}
+    for name in sorted(family.unique(), key=lambda f: (f != "impulse", f)):
+        sel = board[family == name]
+        other = sel.status == NO_FORM.get(name)
+        sel = sel[~sel.method.isin(set(sel.method[other]) - set(sel.method[~other]))]
+        if not sel.empty:
+            out[name] = ranking(sel)
+    return out
 
 
 def heatmap(board: pd.DataFrame, title: str | None = None):
@@ -271,7 +324,8 @@ def heatmap(board: pd.DataFrame, title: str | None = None):
     (Monte Carlo scatter about an efficient estimator) takes the colour of 1. The other states
     (:func:`cell_states`) have colours of their own, named in the cell and in the legend: not
     applicable, bound uninformative, all failed, mostly misidentified. A cell names the worst
-    mode's rate of unresolved realisations (failed or misidentified) where any were.
+    mode's rate of unresolved realisations (failed or misidentified) where any were. A dark
+    line parts the scenarios of one family of records (``excitation``) from the next.
     """
     from matplotlib.colors import LogNorm, to_rgba
     from matplotlib.figure import Figure
@@ -317,6 +371,11 @@ def heatmap(board: pd.DataFrame, title: str | None = None):
     ax.set_xticks(np.arange(len(scenarios) + 1) - 0.5, minor=True)
     ax.set_yticks(np.arange(len(methods) + 1) - 0.5, minor=True)
     ax.grid(which="minor", color="0.6", linewidth=0.5)
+    if "excitation" in board:  # a darker line between the families of records
+        family = board.drop_duplicates("scenario").set_index("scenario").excitation
+        for j in range(1, len(scenarios)):
+            if family.get(scenarios[j]) != family.get(scenarios[j - 1]):
+                ax.axvline(j - 0.5, color="0.1", linewidth=1.5)
     ax.tick_params(which="minor", length=0)
     from matplotlib.cm import ScalarMappable
 
@@ -338,8 +397,9 @@ def _efficiency_cmap():
         "efficiency", ["#e5f5e0", "#a1d99b", "#fee08b", "#fc8d59", "#d73027", "#67000d"])
 
 
-__all__ = ["COLUMNS", "SCENARIOS", "STATUSES", "cell_states", "contenders", "for_scenarios",
-           "heatmap", "leaderboard", "ranking", "row_status", "scenario_docs", "study"]
+__all__ = ["COLUMNS", "NO_FORM", "SCENARIOS", "STATUSES", "cell_states", "contenders",
+           "for_scenarios", "heatmap", "leaderboard", "not_applicable", "ranking", "rankings",
+           "row_status", "scenario_docs", "study"]
 
 
 @dataclass(frozen=True)
@@ -452,7 +512,8 @@ def run_suite(root: Path, scenarios: Path, *, methods: list[str] | None = None,
                 run_study(config, root / name, force=force, command=command, reporter=progress,
                           figures=False)
             runs[name] = root / name
-        board = leaderboard(runs, chosen, skipped)
+        board = leaderboard(runs, chosen, skipped, {
+            name: doc.get("signal", {}).get("excitation", "impulse") for name, doc in docs.items()})
         write_csv(root / "leaderboard.csv", board)
         save(heatmap(board), root / "leaderboard")
         atomic_text(root / "suite.json", dumps(

@@ -355,7 +355,7 @@ def test_the_suite_runs_every_kind_of_estimator(plugins, monkeypatch):
     assert mimo["era"] == "ok"
     for name in ("fileera", "pencil", "epera"):
         assert mimo[name].startswith("not applicable")
-        siso = board[(board.scenario != "mimo")]
+        siso = board[(board.scenario != "mimo") & (board.excitation == "impulse")]
         mine = siso[siso.method == name].reset_index(drop=True)
         era = siso[siso.method == "era"].reset_index(drop=True)
         np.testing.assert_allclose(mine.rms_over_crb, era.rms_over_crb, rtol=1e-12)
@@ -435,12 +435,15 @@ def test_leaderboard_rows_status_rates_and_integer_counts(tmp_path):
     era = board[board.method == "era"].set_index(["scenario", "mode"])
     assert (era.loc[["close-modes", "short-record"]].status == "bound uninformative").all()
     assert era.loc[["close-modes", "short-record"]].rms_over_crb.isna().all()
-    assert (era[~era.index.get_level_values(0).isin(["close-modes", "short-record"])].status
-            == "ok").all()
-    ls = board[(board.method == "ls") & ~board.scenario.isin(["close-modes", "short-record",
-                                                               "mimo"])]
+    # the ambient scenarios are not run: neither estimator takes ambient records
+    assert (era[era.excitation == "ambient"].status == "not applicable: no ambient form").all()
+    impulse = era[era.excitation == "impulse"]
+    assert (impulse[~impulse.index.get_level_values(0).isin(["close-modes", "short-record"])]
+            .status == "ok").all()
+    ls = board[(board.method == "ls") & (board.excitation == "impulse")
+               & ~board.scenario.isin(["close-modes", "short-record", "mimo"])]
     assert (ls.status.isin(["mostly misidentified", "all failed"])).all()
-    ran = board[board.status != "not applicable: no MIMO form"]
+    ran = board[~board.status.str.startswith("not applicable")]
     total = ran.failure_rate + ran.misidentified_rate + ran.resolution_rate
     np.testing.assert_allclose(total, 1.0, rtol=0, atol=1e-15)
     assert ((ran.resolution_rate_ci_low <= ran.resolution_rate)
@@ -463,8 +466,14 @@ def test_a_suite_of_single_channel_estimators_lists_the_mimo_scenario_not_applic
     assert sorted(mimo.method) == ["kung", "ls"]
     assert (mimo.status == "not applicable: no MIMO form").all()
     assert (board[board.scenario != "mimo"].status != "not applicable: no MIMO form").all()
-    assert board[board.scenario != "mimo"].scenario.nunique() == 8
+    impulse = board[board.excitation == "impulse"]
+    assert impulse[impulse.scenario != "mimo"].scenario.nunique() == 8
     assert not (out / "mimo").exists()
+    # nor are the ambient scenarios, whose records neither estimator takes
+    ambient = board[board.excitation == "ambient"]
+    assert ambient.scenario.nunique() == 6 and (ambient.status == "not applicable: no ambient "
+                                                "form").all()
+    assert not any((out / s).exists() for s in ambient.scenario)
     assert "mimo" in json.loads((out / "suite.json").read_text())["scenarios"]
 
 
@@ -491,4 +500,55 @@ def test_the_suites_ranking_compares_the_estimators_on_the_same_cells():
     best, cells = ranking(board)
     assert cells == 2
     assert best.to_dict() == {"era": pytest.approx(1.1), "pencil": pytest.approx(1.1)}
-    assert ranking(board[board.scenario == "mimo"])[1] == 0
+    # on the MIMO record alone pencil scores no cell: it is not ranked (NaN, last), and does not
+    # leave ERA without a cell
+    best, cells = ranking(board[board.scenario == "mimo"])
+    assert cells == 2 and list(best.index) == ["era", "pencil"]
+    assert best["era"] == 3.0 and np.isnan(best["pencil"])
+
+
+def test_an_estimator_that_scores_no_cell_does_not_empty_the_ranking():
+    # as LS on the shipped suite: mostly misidentified everywhere; the others' common cells
+    # stay those every estimator that scored any cell scored
+    from bench.suite import ranking
+
+    rows = [("note", "era", 1, "ok", 1.2), ("note", "ls", 1, "mostly misidentified", np.nan),
+            ("sep", "era", 1, "ok", 1.0), ("sep", "ls", 1, "all failed", np.nan),
+            ("sep", "kung", 1, "ok", 0.9), ("note", "kung", 1, "bound uninformative", np.nan)]
+    board = pd.DataFrame(rows, columns=["scenario", "method", "mode", "status", "rms_over_crb"])
+    best, cells = ranking(board)
+    assert cells == 1 and best.drop("ls").to_dict() == {"kung": 0.9, "era": 1.0}
+    assert list(best.index) == ["kung", "era", "ls"] and np.isnan(best["ls"])
+
+
+def test_rankings_never_compare_the_families():
+    """An estimator of ambient records is ranked with the other estimators of ambient records on
+    the ambient scenarios' common cells, never against the impulse estimators (which share no
+    cell with it); one that takes both families is ranked in each; the MIMO rule still holds."""
+    from bench.suite import NO_FORM, rankings
+
+    na_imp, na_amb, na_mimo = NO_FORM["impulse"], NO_FORM["ambient"], \
+        "not applicable: no MIMO form"
+    rows = [("note", "impulse", "era", 1, "ok", 1.2), ("note", "impulse", "both", 1, "ok", 1.1),
+            ("note", "impulse", "next-era", 0, na_imp, np.nan),
+            ("mimo", "impulse", "era", 1, "ok", 3.0), ("mimo", "impulse", "both", 0, na_mimo,
+                                                       np.nan),
+            ("mimo", "impulse", "next-era", 0, na_imp, np.nan),
+            ("a-note", "ambient", "era", 0, na_amb, np.nan),
+            ("a-note", "ambient", "both", 1, "ok", 1.6), ("a-note", "ambient", "next-era", 1,
+                                                          "ok", 1.7),
+            ("a-frame", "ambient", "era", 0, na_amb, np.nan),
+            ("a-frame", "ambient", "both", 1, "ok", 1.0),
+            ("a-frame", "ambient", "next-era", 1, "bound uninformative", np.nan)]
+    board = pd.DataFrame(rows, columns=["scenario", "excitation", "method", "mode", "status",
+                                        "rms_over_crb"])
+    got = rankings(board)
+    assert list(got) == ["impulse", "ambient"]
+    best, cells = got["impulse"]
+    assert cells == 1 and best.to_dict() == {"both": 1.1, "era": 1.2}
+    best, cells = got["ambient"]
+    assert cells == 1 and best.to_dict() == {"both": 1.6, "next-era": 1.7}
+    # a leaderboard without the column (written before it existed) is of impulse records
+    old = board[board.excitation == "impulse"].drop(columns="excitation")
+    assert list(rankings(old)) == ["impulse"]
+    assert rankings(old)["impulse"][0].to_dict() == {"both": 1.1, "era": 1.2}

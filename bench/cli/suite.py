@@ -39,7 +39,8 @@ def suite(
 
     Writes one run directory per scenario and leaderboard.csv (scenario, method, mode: status,
     failure, misidentification and resolution rates, bias and RMS error over sqrt(CRB) where the
-    bound is informative, estimates per second) with a heatmap figure.
+    bound is informative, estimates per second, the scenario's excitation) with a heatmap
+    figure; prints each family's ranking (impulse, ambient records) on its common cells.
     """
     from ..suite import run_suite
 
@@ -68,10 +69,11 @@ def suite(
                      working=lambda name: working(f"suite {name}", quiet, root,
                                                   "scenarios and work are"))
     if not quiet:
-        from ..suite import ranking
+        from ..suite import rankings
 
-        best, cells = ranking(done.board)
         typer.echo(f"{len(done.runs)} scenarios x {len(done.contenders)} estimators -> {root}")
-        for m, v in best.items():
-            typer.echo(f"  {m:14} median RMS / sqrt(CRB) over the {cells} (scenario, mode) cells "
-                       f"every estimator scored: {v:.3g}")
+        for family, (best, cells) in rankings(done.board).items():
+            typer.echo(f"{family} records: median RMS / sqrt(CRB) over the {cells} (scenario, "
+                       f"mode) cells every {family} estimator scored")
+            for m, v in best.items():
+                typer.echo(f"  {m:14} {v:.3g}" if v == v else f"  {m:14} not ranked: no cell ok")
