@@ -2,6 +2,15 @@
 
 See docs/science.md, "The Note's claims".
 
+The claims compare a pair of methods, taken from the run (:func:`pair`): ERA with MSTD on
+impulse responses (the Note's), NExT-ERA with NExT-MSTD on the correlation functions of ambient
+records (the same two algorithms on the correlation sequence, :mod:`bench.kernels.ambient`).
+Below, "ERA" and "MSTD" stand for the pair's method and reference. On a correlation sequence of
+``L`` lags (``[estimate] lags``, by default ``2 c + 1`` at each column count) the Hankel matrix is
+built from ``L`` samples, so C2's centre is ``c = L / 2``; with the default lags every column
+count lies just below it (``H1`` has ``c + 1`` rows and ``c`` columns, as an impulse record's at
+``c = N / 2 - 1/2``), and C2's first part is judged at every column count.
+
 Every part of a claim is judged *holds*, *fails* or *undecided* from 95 % intervals:
 
 * "positive for every c" (C1, and C2 for c below the centre ``c < N / 2``): simultaneous
@@ -85,9 +94,48 @@ COLUMNS = {"summary": ("rms_damping", "se_rms_damping", "bias_damping", "se_mean
                            "diff_rms_damping_se")}
 
 
+#: The pairs (method, reference) the claims compare, by family of records.
+PAIRS = {"impulse": ("era", "mstd"), "ambient": ("next-era", "next-mstd")}
+#: How the claims' texts name the pairs' methods.
+LABELS = {"era": "ERA", "mstd": "MSTD", "next-era": "NExT-ERA", "next-mstd": "NExT-MSTD"}
+
+
+def pair(methods, reference) -> tuple[str, str] | None:
+    """The pair (method, reference) of :data:`PAIRS` whose differences a study has, if any.
+
+    A study has them when it runs both methods of a pair with the pair's reference as its
+    ``reference`` (the differences are method - reference).
+    """
+    for method, ref in PAIRS.values():
+        if method in methods and ref in methods and reference == ref:
+            return method, ref
+    return None
+
+
 def applies(methods, reference) -> bool:
-    """Whether the Note's claims can be judged on a study: it has ERA - MSTD differences."""
-    return "era" in methods and "mstd" in methods and reference == "mstd"
+    """Whether the Note's claims can be judged on a study: it has the differences of a pair."""
+    return pair(methods, reference) is not None
+
+
+def named(text: str, which: tuple[str, str]) -> str:
+    """``text`` of the claims (written of ERA and MSTD) for the pair ``which``.
+
+    ``ERA``/``MSTD`` become the pair's labels (:data:`LABELS`) and ``bias_era``/``bias_mstd``
+    the pair's names; for the impulse pair the text is unchanged.
+    """
+    import re
+
+    if tuple(which) == PAIRS["impulse"]:
+        return text
+    method, ref = which
+    text = text.replace("bias_era", f"bias_{method}").replace("bias_mstd", f"bias_{ref}")
+    return re.sub(r"\b(ERA|MSTD)\b", lambda m: LABELS.get(method if m[1] == "ERA" else ref,
+                                                          m[1]), text)
+
+
+def claim_text(which: tuple[str, str] = PAIRS["impulse"]) -> dict[str, str]:
+    """:data:`CLAIM_TEXT` for the pair ``which`` (:func:`named`)."""
+    return {k: named(v, which) for k, v in CLAIM_TEXT.items()}
 
 
 def combine(verdicts) -> str:
@@ -164,7 +212,7 @@ def _slope_missing(n_columns: int) -> str:
             else "no slope in trends.csv")
 
 
-def _c4(diff_sel, summ, snr, mode, ratio) -> list[dict]:
+def _c4(diff_sel, summ, snr, mode, ratio, which) -> list[dict]:
     rows = []
     m = len(diff_sel)
     for col in ("diff_mean_damping", "diff_rms_damping"):
@@ -173,14 +221,13 @@ def _c4(diff_sel, summ, snr, mode, ratio) -> list[dict]:
         lo, hi = d - k * se, d + k * se
         abs_hi = np.maximum(np.abs(lo), np.abs(hi))
         abs_lo = np.where((lo > 0) | (hi < 0), np.minimum(np.abs(lo), np.abs(hi)), 0.0)
-        # ERA's and MSTD's own RMS errors only, whatever other methods the run holds
-        s = summ[(summ.snr_db == snr) & (summ["mode"] == mode)
-                 & summ.method.isin(("era", "mstd"))]
+        # the pair's own RMS errors only, whatever other methods the run holds
+        s = summ[(summ.snr_db == snr) & (summ["mode"] == mode) & summ.method.isin(which)]
         cols = diff_sel["columns"].to_numpy()
         wide = s.set_index(["columns", "method"])[["rms_damping", "se_rms_damping"]].unstack()
-        pair = ["era", "mstd"]  # a method missing from the summary gives NaN: undecided
-        rms = wide["rms_damping"].reindex(index=cols, columns=pair).to_numpy()
-        se_rms = wide["se_rms_damping"].reindex(index=cols, columns=pair).to_numpy()
+        both = list(which)  # a method missing from the summary gives NaN: undecided
+        rms = wide["rms_damping"].reindex(index=cols, columns=both).to_numpy()
+        se_rms = wide["se_rms_damping"].reindex(index=cols, columns=both).to_numpy()
         kk = k[:, None]
         den_lo = np.min(rms - kk * se_rms, axis=1)
         den_hi = np.min(rms + kk * se_rms, axis=1)
@@ -198,7 +245,8 @@ def _c4(diff_sel, summ, snr, mode, ratio) -> list[dict]:
 
 
 def evaluate(summary: pd.DataFrame, differences: pd.DataFrame, trends: pd.DataFrame,
-             samples: int, ratio: float = 0.5) -> pd.DataFrame:
+             samples: int, ratio: float = 0.5, which: tuple[str, str] = PAIRS["impulse"],
+             centre=None) -> pd.DataFrame:
     """Judge C1–C4 on a run's tables (ERA minus MSTD); one row per claim part, SNR and mode.
 
     Parameters
@@ -206,9 +254,14 @@ def evaluate(summary: pd.DataFrame, differences: pd.DataFrame, trends: pd.DataFr
     summary, differences, trends : DataFrame
         ``summary.csv``, ``differences.csv`` and ``trends.csv`` of a run.
     samples : int
-        Record length N; the centre of C2 is ``c = N / 2`` (square H1).
+        Record length N; the centre of C2 is ``c = N / 2`` (square H1) unless ``centre``.
     ratio : float
         C4's threshold on ``|difference| / min RMS error``.
+    which : (str, str)
+        The pair (method, reference) compared (:data:`PAIRS`); default ERA and MSTD.
+    centre : callable, optional
+        C2's centre at a column count, ``centre(c)`` (the lag count over 2 on correlation
+        functions: module docstring); default ``N / 2``.
 
     Returns
     -------
@@ -216,12 +269,15 @@ def evaluate(summary: pd.DataFrame, differences: pd.DataFrame, trends: pd.DataFr
         Columns ``claim, part, snr_db, mode, verdict, statistic, estimate, ci_low, ci_high,
         rule``.
     """
-    diffs = differences[(differences.method == "era") & (differences.reference == "mstd")]
-    tr = trends[(trends.method == "era") & (trends.reference == "mstd")]
+    method, ref = which
+    diffs = differences[(differences.method == method) & (differences.reference == ref)]
+    tr = trends[(trends.method == method) & (trends.reference == ref)]
     snrs = list(dict.fromkeys(diffs.snr_db))
     headline = snrs[0] if snrs else None
     rows: list[dict] = []
-    centre = samples / 2
+    if centre is None:
+        def centre(_c, half=samples / 2):
+            return half
     for snr in snrs:
         for mode in sorted(diffs["mode"].unique()):
             sel = diffs[(diffs.snr_db == snr) & (diffs["mode"] == mode)].sort_values("columns")
@@ -231,17 +287,18 @@ def evaluate(summary: pd.DataFrame, differences: pd.DataFrame, trends: pd.DataFr
             rows.append(_trend(tr, "diff_mean_damping", "slope", snr, mode, "C1",
                                "falls as c grows", False, "slope interval below 0",
                                slope_missing))
-            below = sel[sel["columns"] < centre]
+            below = sel[sel["columns"] < sel["columns"].map(centre)]
             if below.empty:
+                at = centre(int(sel["columns"].iloc[0])) if len(sel) else centre(0)
                 rows.append(_untestable("C2", "positive for c < centre", snr, mode,
-                                        f"no column count below the centre c = {centre:g}"))
+                                        f"no column count below the centre c = {at:g}"))
             else:
                 rows.append(_every_c_positive(below, "diff_rms_damping", "C2",
                                               "positive for c < centre", snr, mode))
             rows.append(_trend(tr, "diff_rms_damping", "slope", snr, mode, "C2",
                                "shrinks as c grows", False, "slope interval below 0",
                                slope_missing))
-            rows.extend(_c4(sel, summary, snr, mode, ratio))
+            rows.extend(_c4(sel, summary, snr, mode, ratio, which))
     if 5.0 in snrs and headline != 5.0:
         n5 = len(diffs[diffs.snr_db == 5.0].drop_duplicates("columns"))
         for mode in sorted(diffs["mode"].unique()):
@@ -379,7 +436,8 @@ def _share(d, b_era, n, length, part, key) -> dict:
     return _row("C5", part, snr, mode, verdict, statistic, est, float(low), float(high), rule)
 
 
-def asymptotic(summary: pd.DataFrame, differences: pd.DataFrame) -> pd.DataFrame:
+def asymptotic(summary: pd.DataFrame, differences: pd.DataFrame,
+               which: tuple[str, str] = PAIRS["impulse"]) -> pd.DataFrame:
     """Judge C5 on the tables of a study that sweeps ``samples`` (and nothing else).
 
     Parameters
@@ -387,6 +445,9 @@ def asymptotic(summary: pd.DataFrame, differences: pd.DataFrame) -> pd.DataFrame
     summary, differences : DataFrame
         ``summary.csv`` and ``differences.csv`` of the run, with their ``samples`` key column
         (and ``column_fraction`` where the column counts are fractions of ``N``).
+    which : (str, str)
+        The pair (method, reference) compared (:data:`PAIRS`); its names replace ERA's and
+        MSTD's in the parts and statistics (:func:`named`).
 
     Returns
     -------
@@ -395,7 +456,8 @@ def asymptotic(summary: pd.DataFrame, differences: pd.DataFrame) -> pd.DataFrame
         mode, judged from the two largest record lengths (module docstring); one n/a row when
         the study has fewer than 2 record lengths.
     """
-    diffs = differences[(differences.method == "era") & (differences.reference == "mstd")]
+    method, ref = which
+    diffs = differences[(differences.method == method) & (differences.reference == ref)]
     lengths = sorted(int(n) for n in diffs["samples"].unique())
     if len(lengths) < 2:
         return not_applicable(f"needs at least 2 record lengths; the study has {len(lengths)}",
@@ -412,8 +474,8 @@ def asymptotic(summary: pd.DataFrame, differences: pd.DataFrame) -> pd.DataFrame
                                 & (frame["mode"] == mode) & (frame["samples"] == n)]
                     return sel[sel.method == method] if method else sel
                 d = [at(diffs, n) for n in (n1, n2)]
-                m = [at(summary, n, "mstd") for n in (n1, n2)]
-                e = at(summary, n2, "era")
+                m = [at(summary, n, ref) for n in (n1, n2)]
+                e = at(summary, n2, method)
                 if any(t.empty for t in (*d, *m, e)):
                     rows.append(_untestable("C5", f"the whole claim ({label})", snr, mode,
                                             f"no rows at N={n1} and N={n2}"))
@@ -433,7 +495,11 @@ def asymptotic(summary: pd.DataFrame, differences: pd.DataFrame) -> pd.DataFrame
                 rows.append(_share((d[1].diff_mean_damping, d[1].diff_mean_damping_se),
                                    (e.bias_damping, e.se_mean_damping), min(paired, n_e), n2,
                                    f"MSTD's bias is below half ERA's ({label})", key))
-    return pd.DataFrame(rows)
+    out = pd.DataFrame(rows)
+    if not out.empty:
+        for col in ("part", "statistic"):
+            out[col] = out[col].map(lambda s: named(s, which))
+    return out
 
 
 def judge(config: dict, summary: pd.DataFrame, differences: pd.DataFrame,
@@ -454,32 +520,44 @@ def judge(config: dict, summary: pd.DataFrame, differences: pd.DataFrame,
     DataFrame
         The rows of ``claims.csv`` (:func:`evaluate`'s columns). A plain study has C1–C4
         judged and C5 n/a; a study that sweeps ``samples`` alone has C5 judged and C1–C4 n/a;
-        any other swept study has every claim n/a.
+        any other swept study has every claim n/a. The pair compared is the run's
+        (:func:`pair` of its methods and reference; ERA and MSTD where it has none).
     """
+    est = config.get("estimate") or {}
+    which = pair(est.get("methods", ()), est.get("reference")) or PAIRS["impulse"]
+    centre = None
+    if (config.get("signal") or {}).get("excitation") == "ambient":
+        lags = est.get("lags")
+
+        def centre(c, lags=lags):  # the correlation sequence's L samples (module docstring)
+            return (2 * c + 1 if lags is None else lags) / 2
     swept = list((config.get("sweep") or {}).get("axes") or {})
     if not swept:
         return pd.concat([evaluate(summary, differences, trends, config["signal"]["samples"],
-                                   ratio=ratio),
+                                   ratio=ratio, which=which, centre=centre),
                           not_applicable("needs a study that sweeps samples (the record "
                                          "length), everything else held", ("C5",))],
                          ignore_index=True)
     one = not_applicable(f"the study sweeps {', '.join(swept)}; C1-C4 are about one "
                          "scenario, so judge a point by running it as a study of its own")
     if swept == ["samples"]:
-        return pd.concat([one, asymptotic(summary, differences)], ignore_index=True)
+        return pd.concat([one, asymptotic(summary, differences, which)], ignore_index=True)
     return pd.concat([one, not_applicable(
         f"the study sweeps {', '.join(swept)}; C5 compares record lengths with everything "
         "else held, so sweep samples alone", ("C5",))], ignore_index=True)
 
 
-def verdicts(claims: pd.DataFrame, headline: float | None) -> pd.DataFrame:
+def verdicts(claims: pd.DataFrame, headline: float | None,
+             which: tuple[str, str] = PAIRS["impulse"]) -> pd.DataFrame:
     """One line per claim in ``claims``: the verdict at the headline SNR (C3: 5 dB versus it).
 
-    Columns ``claim, verdict, text, reason``; ``reason`` says, for an undecided or n/a claim,
-    which part could not be tested or which interval is not clear of its threshold (and how
-    many more parts are not decided), and is empty otherwise.
+    Columns ``claim, verdict, text, reason``; ``text`` is the claim's statement for the pair
+    ``which`` (:func:`claim_text`); ``reason`` says, for an undecided or n/a claim, which part
+    could not be tested or which interval is not clear of its threshold (and how many more
+    parts are not decided), and is empty otherwise.
     """
     out = []
+    texts = claim_text(which)
     for claim in CLAIM_TEXT:
         sel = claims[claims.claim == claim]
         if sel.empty:  # a table of C1-C4 only (``evaluate``)
@@ -487,7 +565,7 @@ def verdicts(claims: pd.DataFrame, headline: float | None) -> pd.DataFrame:
         if claim != "C3" and headline is not None:  # parts of no one SNR apply at every SNR
             sel = sel[(sel.snr_db == headline) | sel.snr_db.isna()]
         verdict = combine(sel.verdict)
-        out.append({"claim": claim, "verdict": verdict, "text": CLAIM_TEXT[claim],
+        out.append({"claim": claim, "verdict": verdict, "text": texts[claim],
                     "reason": _reason(sel, verdict)})
     return pd.DataFrame(out)
 

@@ -136,7 +136,8 @@ def make_backend(backend: str, jobs: int, scheduler: str | None, units: int):
 def _outputs(config: Config, out: Path, figures: bool) -> tuple[str, ...]:
     """The names a run of ``config`` into ``out`` writes (checked before any work).
 
-    ``claims.csv`` is written where the Note's claims apply (ERA and MSTD); telling that needs
+    ``claims.csv`` is written where the Note's claims apply (ERA and MSTD, or NExT-ERA and
+    NExT-MSTD on ambient records: :func:`bench.claims.pair`); telling that needs
     the claims module (pandas, scipy), which is imported here only when a ``claims.csv`` lies
     in ``out`` (to know whether it is in the way): elsewhere it is counted as written.
     """
@@ -426,20 +427,21 @@ def verify(out: Path, ratio: float = 0.5,
     ------
     StoreError
         When ``out`` is not a finished, intact run directory, or its study does not compare
-        ERA with MSTD.
+        ERA with MSTD (NExT-ERA with NExT-MSTD on ambient records: :func:`bench.claims.pair`).
     """
     from . import claims
 
     run = read_run(out)
     est = run.config.get("estimate", {})
     methods, reference = est.get("methods", []), est.get("reference")
-    if not claims.applies(methods, reference):
+    which = claims.pair(methods, reference)
+    if which is None:
         ambient = run.config.get("signal", {}).get("excitation") == "ambient"
-        raise StoreError(f"{run.root}: the Note's claims are about ERA - MSTD, but this run's "
-                         f"methods are {methods} with reference {reference!r}"
-                         + ("; they are not judged on ambient records (n/a): the tables' "
-                            "differences next-era - next-mstd answer the question there"
-                            if ambient else ""))
+        method, ref = claims.PAIRS["ambient" if ambient else "impulse"]
+        raise StoreError(f"{run.root}: the Note's claims are about {method} - {ref}"
+                         f"{' (ambient records)' if ambient else ''}, but this run's methods are "
+                         f"{methods} with reference {reference!r}: run both with "
+                         f"reference = {ref!r}")
     judged = claims.judge(run.config, run.table(SUMMARY, claims.COLUMNS["summary"]),
                           run.table(DIFFERENCES, claims.COLUMNS["differences"]),
                           run.table(TRENDS), ratio=ratio)
@@ -447,7 +449,7 @@ def verify(out: Path, ratio: float = 0.5,
         claim_outputs(run, {CLAIMS: len(judged)})
         write_csv(run.root / CLAIMS, judged)
     snrs = run.config["sweep"]["snr_db"]
-    return judged, claims.verdicts(judged, snrs[0] if snrs else None)
+    return judged, claims.verdicts(judged, snrs[0] if snrs else None, which)
 
 
 __all__ = ["FIGURES", "OUTPUTS", "BackendError", "Reporter", "RunOutcome", "check_run_directory",

@@ -403,3 +403,110 @@ def test_c5_is_not_applicable_when_another_field_is_swept_too():
     assert "sweep samples alone" in v.reason["C5"] and "modes.2.frequency" in v.reason["C5"]
     other = judge(_config({"dt": [0.1, 0.2]}), summ, diffs, pd.DataFrame())
     assert verdicts(other, 10.0).set_index("claim").verdict["C5"] == NOT_APPLICABLE
+
+
+# ------------------------------------------------------------------ the pair, from the run
+
+PAIR = {"era": "next-era", "mstd": "next-mstd"}
+
+
+def _renamed(*frames):
+    """The tables with ERA and MSTD renamed as the ambient pair (methods and references)."""
+    out = []
+    for f in frames:
+        f = f.copy()
+        for col in ("method", "reference"):
+            if col in f:
+                f[col] = f[col].replace(PAIR)
+        out.append(f)
+    return out
+
+
+def _ambient_config(lags=None, axes=None, samples=20000):
+    doc = {"signal": {"excitation": "ambient", "samples": samples}, "sweep": {"snr_db": [10.0]},
+           "estimate": {"methods": ["next-era", "next-mstd", "ssi-dat"],
+                        "reference": "next-mstd"}}
+    if lags is not None:
+        doc["estimate"]["lags"] = lags
+    if axes:
+        doc["sweep"]["axes"] = axes
+    return doc
+
+
+def test_the_pair_is_taken_from_the_run():
+    from bench.claims import applies, pair
+
+    assert pair(["era", "mstd", "kung"], "mstd") == ("era", "mstd")
+    assert pair(["next-era", "next-mstd", "ssi-cov"], "next-mstd") == ("next-era", "next-mstd")
+    for methods, ref in ((["era", "mstd"], "era"), (["next-era", "ssi-cov"], "ssi-cov"),
+                         (["next-era", "next-mstd"], "ssi-dat"), (["era", "next-mstd"], "mstd")):
+        assert pair(methods, ref) is None and not applies(methods, ref)
+
+
+def test_an_ambient_run_is_judged_on_next_era_minus_next_mstd_as_an_impulse_run_on_era_mstd():
+    """The same tables, renamed: every verdict, estimate and interval is the impulse run's; with
+    lags = 200 the correlation sequence has 200 samples and C2's centre is c = 100, as an impulse
+    record's of N = 200. Rows of ERA and MSTD in an ambient run's tables (there are none in a
+    real one) are not read: the pair is the run's."""
+    summ, diffs, trends = tables(decay, decay, others={"ssi-dat": 1e-5})
+    impulse = judge(_config() | {"estimate": {"methods": ["era", "mstd"], "reference": "mstd"}},
+                    summ, diffs, trends)
+    ambient = judge(_ambient_config(lags=200), *_renamed(summ, diffs, trends))
+    pd.testing.assert_frame_equal(ambient, impulse)
+    # the impulse pair's rows beside the ambient pair's change nothing
+    both = judge(_ambient_config(lags=200), *(pd.concat([a, b]) for a, b in zip(
+        _renamed(summ, diffs, trends), (summ, diffs.assign(diff_mean_damping=-1.0), trends),
+        strict=True)))
+    pd.testing.assert_frame_equal(both, impulse)
+    v = verdicts(ambient, 10.0, ("next-era", "next-mstd")).set_index("claim")
+    assert v.text["C1"] == ("NExT-ERA - NExT-MSTD mean damping is positive for every c and "
+                            "falls as c grows")
+    assert v.text["C5"] == "NExT-MSTD's mean-damping bias tends to 0 as N grows, NExT-ERA's does not"
+    assert list(v.verdict) == list(verdicts(impulse, 10.0).verdict)
+
+
+def test_with_the_default_lags_every_column_count_lies_below_c2_s_centre():
+    # L = 2 c + 1: the centre c + 1/2, so C2's first part is judged on all 41 column counts
+    # (with N = 200 and impulse records only the 20 below c = 100 are)
+    summ, diffs, trends = _renamed(*tables(decay, decay))
+    judged = judge(_ambient_config(), summ, diffs, trends)
+    part = judged[(judged.claim == "C2") & (judged.part == "positive for c < centre")]
+    assert part.statistic.str.endswith("41 column counts)").all()
+    # fixed lags below every column count's double: no column count below the centre
+    judged = judge(_ambient_config(lags=100), summ, diffs, trends)
+    part = judged[(judged.claim == "C2") & (judged.part == "positive for c < centre")]
+    assert set(part.verdict) == {NOT_APPLICABLE}
+    assert set(part.statistic) == {"not testable: no column count below the centre c = 50"}
+
+
+def test_c5_on_an_ambient_record_length_sweep_names_the_pair():
+    summ, diffs = swept_tables(power(1e-3, -1.0), power(1e-3, 0.0))
+    impulse = judge(_config({"samples": list(LENGTHS)}), summ, diffs, pd.DataFrame())
+    ambient = judge(_ambient_config(axes={"samples": list(LENGTHS)}),
+                    *_renamed(summ, diffs), pd.DataFrame())
+    for col in ("verdict", "estimate", "ci_low", "ci_high", "rule"):
+        pd.testing.assert_series_equal(ambient[col], impulse[col])
+    c5 = ambient[ambient.claim == "C5"]
+    assert set(c5.part.str.split(" [(]").str[0]) == {
+        "NExT-MSTD's bias tends to 0", "NExT-ERA - NExT-MSTD does not vanish",
+        "NExT-MSTD's bias is below half NExT-ERA's"}
+    assert c5.statistic.str.contains("bias_next-mstd").any()
+    assert not c5.statistic.str.contains("bias_mstd|bias_era").any()
+
+
+@pytest.mark.parametrize("run", ["fig1", "fig1-hz", "fig1-10k", "methods", "mimo", "peers",
+                                 "asymptotic", "asymptotic-sigma"])
+def test_a_committed_impulse_run_s_claims_are_rewritten_byte_for_byte(run, tmp_path):
+    """Taking the pair from the run leaves an impulse run's claims.csv as it was, to the byte."""
+    import json
+
+    from bench.store import write_csv
+
+    from .helpers import ROOT
+
+    d = ROOT / "results" / run
+    config = json.loads((d / "manifest.json").read_text())["config"]
+    fresh = judge(config, pd.read_csv(d / "summary.csv"), pd.read_csv(d / "differences.csv"),
+                  pd.read_csv(d / "trends.csv"))
+    write_csv(tmp_path / "claims.csv", fresh)
+    assert (tmp_path / "claims.csv").read_bytes() == (d / "claims.csv").read_bytes()
