@@ -5,7 +5,7 @@
 set -euo pipefail
 export MPLBACKEND=Agg
 mstd-bench reproduce --force
-for name in fig1-10k fig1-hz methods mimo peers asymptotic asymptotic-sigma; do
+for name in fig1-10k fig1-hz methods mimo peers asymptotic asymptotic-sigma ambient; do
   mstd-bench run "configs/$name.toml" --force --quiet
 done
 mstd-bench run configs/smoke.toml --out results/baselines/smoke --force --quiet

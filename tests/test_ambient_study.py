@@ -210,11 +210,12 @@ def test_a_plugin_declares_its_excitation(tmp_path):
 def test_shipped_ambient_config_loads():
     cfg = load_config(shipped("ambient"))
     assert cfg.signal.is_ambient and cfg.estimate.reference == "next-mstd"
-    assert cfg.estimate.methods == tuple(METHODS)
+    assert cfg.estimate.methods == ("next-era", "next-mstd", "ssi-dat")
+    assert cfg.sweep.snr_db[:2] == (10.0, 5.0)  # the headline and C3's 5 dB
 
 
 def test_a_tiny_ambient_study_through_the_commands(tmp_path):
-    doc = ambient_doc(columns=[10, 20], realisations=3, snr_db=[10.0])
+    doc = ambient_doc(columns=[10, 20], realisations=4, snr_db=[20.0])
     cfg_file = write(tmp_path, doc)
     out = tmp_path / "run"
     res = invoke("run", cfg_file, "--out", out, "--quiet")
@@ -223,9 +224,52 @@ def test_a_tiny_ambient_study_through_the_commands(tmp_path):
     assert sorted(summary.method.unique()) == sorted(METHODS)
     diffs = pd.read_csv(out / "differences.csv")
     assert set(diffs.reference) == {"next-mstd"} and "next-era" in set(diffs.method)
-    # verify: the Note's claims are not judged on ambient records, said in one line, exit 2
+    # the run judged the Note's claims on NExT-ERA - NExT-MSTD, and verify writes the same
+    written = (out / "claims.csv").read_bytes()
     res = invoke("verify", out)
-    assert res.exit_code == 2 and "ambient" in res.output and "n/a" in res.output, res.output
+    assert res.exit_code == 0 and "NExT-ERA - NExT-MSTD mean damping" in res.output, res.output
+    assert (out / "claims.csv").read_bytes() == written
+    claims = pd.read_csv(out / "claims.csv", keep_default_na=False, na_values=[""])
+    # C1's first part by hand: the Bonferroni lower bounds of next-era - next-mstd over the two
+    # column counts, t(1 - 0.025 / 2, n - 1), the lowest of them
+    from scipy import stats
+
+    for mode in (1, 2):
+        d = diffs[(diffs.method == "next-era") & (diffs["mode"] == mode)]
+        assert list(d.reference) == ["next-mstd"] * 2
+        k = stats.t.ppf(1 - 0.025 / 2, d.paired.to_numpy() - 1)
+        lo = d.diff_mean_damping.to_numpy() - k * d.diff_mean_damping_se.to_numpy()
+        hi = d.diff_mean_damping.to_numpy() + k * d.diff_mean_damping_se.to_numpy()
+        row = claims[(claims.claim == "C1") & (claims["mode"] == mode)
+                     & (claims.part == "positive for every c")].iloc[0]
+        if np.isnan(lo).any():  # fewer than 2 paired realisations at a column count
+            assert row.verdict == "undecided" and "no interval" in row.statistic
+            continue
+        worst = int(np.argmin(lo))
+        assert row.ci_low == pytest.approx(lo[worst], rel=1e-12)
+        assert row.estimate == d.diff_mean_damping.iloc[worst]
+        assert row.verdict == ("holds" if (lo > 0).all() else "fails" if (hi < 0).any()
+                               else "undecided")
+        # C2's centre is L / 2 = c + 1/2 with the default lags: both column counts are below it
+        c2 = claims[(claims.claim == "C2") & (claims["mode"] == mode)
+                    & (claims.part == "positive for c < centre")].iloc[0]
+        assert "2 column counts" in c2.statistic
+        # C4's denominator is the pair's own RMS errors, not SSI-dat's
+        rms = summary[(summary["mode"] == mode) & summary.method.isin(["next-era", "next-mstd"])
+                      ].groupby("columns").rms_damping.min()
+        ratio = (d.set_index("columns").diff_mean_damping.abs() / rms).max()
+        c4 = claims[(claims.claim == "C4") & (claims["mode"] == mode)
+                    & claims.part.str.startswith("|diff_mean_damping|")].iloc[0]
+        assert c4.estimate == pytest.approx(ratio, rel=1e-12)
+    # a run without the pair's reference is refused naming the pair, one message, exit 2
+    doc2 = ambient_doc(columns=[10], realisations=2, snr_db=[10.0])
+    doc2["estimate"]["reference"] = "ssi-dat"
+    other = tmp_path / "ssi"
+    assert invoke("run", write(tmp_path, doc2), "--out", other, "--quiet").exit_code == 0
+    assert not (other / "claims.csv").exists()
+    res = invoke("verify", other)
+    assert res.exit_code == 2 and "next-era - next-mstd (ambient records)" in res.output
+    assert "reference = 'next-mstd'" in res.output and "Traceback" not in res.output
     res = invoke("plot", out)
     assert res.exit_code == 0 and (out / "fig1.png").is_file(), res.output
     other = tmp_path / "again"
@@ -236,16 +280,119 @@ def test_a_tiny_ambient_study_through_the_commands(tmp_path):
 
 
 def test_the_suite_runs_the_estimators_of_its_scenarios_families():
-    # the shipped suite is of impulse responses: the ambient built-ins would add only
-    # not-applicable rows to its leaderboard; an ambient scenario brings them in
+    # a suite of impulse responses only would gain only not-applicable rows from the ambient
+    # built-ins; the shipped suite has scenarios of both families, so it runs every estimator
     from bench.suite import contenders, for_scenarios, scenario_docs
 
     docs = scenario_docs(shipped("suite/note.toml").parent)
     every, _ = contenders()
-    chosen = [m.name for m in for_scenarios(every, docs.values())]
     assert [m.name for m in every if m.excitations == ("ambient",)] == \
         ["next-era", "next-mstd", "ssi-cov", "ssi-dat"]
-    assert chosen == [m.name for m in every if "impulse" in m.excitations]
-    ambient = {"signal": {"excitation": "ambient"}}
-    assert [m.name for m in for_scenarios(every, [*docs.values(), ambient])] == \
-        [m.name for m in every]
+    impulse = [d for d in docs.values() if d["signal"].get("excitation") != "ambient"]
+    assert len(impulse) == 9 and len(docs) == 15
+    assert [m.name for m in for_scenarios(every, impulse)] == \
+        [m.name for m in every if "impulse" in m.excitations]
+    assert [m.name for m in for_scenarios(every, docs.values())] == [m.name for m in every]
+
+
+def test_the_shear_frame_scenario_is_a_three_storey_shear_frame():
+    """configs/suite/ambient-shear-frame.toml: the modes of M = I, K = [[2, -1, 0], [-1, 2, -1],
+    [0, -1, 1]] (uniform storeys, floor 1 at the bottom), scaled to a first mode at 1 Hz, with
+    mass-normalised shapes (top floor positive), a white force at each floor (participation =
+    shape), and the closed forms its comment states, to the 6 or 7 digits written."""
+    from scipy.linalg import eigh
+
+    cfg = load_config(shipped("suite/ambient-shear-frame"))
+    sig = cfg.signal
+    assert (sig.outputs, sig.inputs, sig.frequency_unit) == (3, 3, "Hz")
+    w2, phi = eigh(np.array([[2.0, -1, 0], [-1, 2, -1], [0, -1, 1]]))
+    f = np.sqrt(w2 / w2[0])  # Hz, the first mode at 1 Hz
+    np.testing.assert_allclose([m.frequency for m in sig.modes], f, rtol=1e-6)
+    j, i = np.meshgrid(np.arange(1, 4), np.arange(1, 4))
+    closed = 2 / np.sqrt(7) * np.sin((2 * j - 1) * i * np.pi / 7)  # floors x modes
+    np.testing.assert_allclose(np.abs(closed), np.abs(phi), atol=1e-12)
+    np.testing.assert_allclose(f, np.sin((2 * np.arange(1, 4) - 1) * np.pi / 14)
+                               / np.sin(np.pi / 14), rtol=1e-12)
+    for k, m in enumerate(sig.modes):
+        want = phi[:, k] * np.sign(phi[2, k])
+        np.testing.assert_allclose(m.shape, want, atol=1e-6)
+        assert m.participation == m.shape and m.damping == 0.02
+    assert sig.intensity == (1.0, 1.0, 1.0)
+
+
+def test_an_ambient_scenario_of_the_suite_is_its_config_run_directly(tmp_path, monkeypatch,
+                                                                     no_figures):
+    """The suite runs ambient-note as `mstd-bench run` runs its config with the same estimators
+    (the same tables, byte for byte), and its leaderboard rows are that run's: excitation
+    ambient; the impulse scenarios, which no estimator chosen takes, are not run and list them
+    as not applicable for want of an impulse form. Both sides call the same bound, shortened
+    here to 200 samples (the exact form, fast); the heatmap is not drawn."""
+    import tomllib
+
+    import bench.plotting
+    import bench.stats
+    from bench.suite import NO_FORM
+
+    real = bench.stats.ambient_crb
+    monkeypatch.setattr(bench.stats, "ambient_crb", lambda m, v, n: real(m, v, min(n, 200)))
+    monkeypatch.setattr(bench.plotting, "save", lambda fig, stem, *a, **k: [])
+    out = tmp_path / "su"
+    res = invoke("suite", "--methods", "next-era,next-mstd", "--realisations", "2",
+                 "--jobs", "1", "--out", out)
+    assert res.exit_code == 0, res.output
+    assert "impulse records" not in res.output  # no estimator of impulse records to rank
+    assert "ambient records: median RMS / sqrt(CRB)" in res.output
+    doc = tomllib.loads(shipped("suite/ambient-note").read_text())
+    doc["estimate"]["methods"] = ["next-era", "next-mstd"]
+    doc["sweep"]["realisations"] = 2
+    direct = tmp_path / "direct"
+    res = invoke("run", write(tmp_path, doc), "--out", direct, "--quiet", "--jobs", "1")
+    assert res.exit_code == 0, res.output
+    for name in ("summary.csv", "differences.csv", "claims.csv"):
+        assert (out / "ambient-note" / name).read_bytes() == (direct / name).read_bytes(), name
+    board = pd.read_csv(out / "leaderboard.csv")
+    rows = board[board.scenario == "ambient-note"].set_index("method")
+    assert set(rows.excitation) == {"ambient"}
+    assert list(rows.index) == ["next-era"] * 2 + ["next-mstd"] * 2
+    summary = pd.read_csv(direct / "summary.csv")
+    mine = rows.loc[["next-era", "next-mstd"]].reset_index()
+    np.testing.assert_array_equal(mine.rms_over_crb.where(mine.status == "ok"),
+                                  summary.efficiency_damping.where(mine.status == "ok"))
+    impulse = board[board.excitation == "impulse"]
+    assert impulse.scenario.nunique() == 9
+    assert set(impulse.status) == {NO_FORM["impulse"]} == {"not applicable: no impulse form"}
+    assert not (out / "note").exists()
+
+
+def test_methods_lists_the_records_each_estimator_takes(tmp_path):
+    import json
+
+    from bench.methods import BUILTINS, builtin
+
+    (tmp_path / "p.py").write_text(PLUGIN + "\nboth = est\nboth.excitation = ('impulse', "
+                                   "'ambient')\n")
+    doc = ambient_doc(columns=[10], realisations=2)
+    doc["estimate"] = {"methods": ["next-era", "mine"], "order": 4,
+                       "plugins": {"mine": "p.py:both"}}
+    cfg = write(tmp_path, doc)
+    res = invoke("methods", "--config", cfg)
+    assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    assert lines[0].split() == ["name", "kind", "records", "MIMO", "source"]
+    rows = {line.split()[0]: line.split()[1:4] for line in lines[1:]}
+    for name in BUILTINS:
+        m = builtin(name)
+        want = "ambient" if name.startswith(("next-", "ssi-")) else "impulse"
+        assert m.excitations == (want,)
+        mimo = "n/a" if want == "ambient" else "yes" if name in ("era", "mstd") else "no"
+        assert rows[name] == ["built-in", want, mimo], (name, rows[name])
+    assert rows["mine"] == ["plugin", "impulse,ambient", "no"]
+    res = invoke("methods", "--config", cfg, "--format", "json")
+    assert res.exit_code == 0, res.output
+    listed = {e["name"]: e for e in json.loads(res.output)}
+    assert listed["next-era"]["records"] == ["ambient"] and listed["era"]["mimo"] is True
+    assert listed["mine"]["records"] == ["impulse", "ambient"]
+    assert listed["mine"]["status"] == "available" and listed["mine"]["kind"] == "plugin"
+    assert list(listed) == [line.split()[0] for line in lines[1:]]  # the same rows, in order
+    res = invoke("methods", "--format", "xml")
+    assert res.exit_code == 2 and "--format" in res.output and "xml" in res.output

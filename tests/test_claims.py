@@ -495,9 +495,10 @@ def test_c5_on_an_ambient_record_length_sweep_names_the_pair():
 
 
 @pytest.mark.parametrize("run", ["fig1", "fig1-hz", "fig1-10k", "methods", "mimo", "peers",
-                                 "asymptotic", "asymptotic-sigma"])
-def test_a_committed_impulse_run_s_claims_are_rewritten_byte_for_byte(run, tmp_path):
-    """Taking the pair from the run leaves an impulse run's claims.csv as it was, to the byte."""
+                                 "asymptotic", "asymptotic-sigma", "ambient"])
+def test_a_committed_run_s_claims_are_rewritten_byte_for_byte(run, tmp_path):
+    """Taking the pair from the run leaves an impulse run's claims.csv as it was, to the byte
+    (and the committed ambient run's is what the code gives on its tables)."""
     import json
 
     from bench.store import write_csv

@@ -12,7 +12,7 @@ from bench.config import load_config
 from .helpers import ROOT
 
 RUNS = {"fig1": "fig1", "fig1-hz": "fig1-hz", "fig1-10k": "fig1-10k", "methods": "methods",
-        "mimo": "mimo", "baselines/smoke": "smoke"}
+        "mimo": "mimo", "baselines/smoke": "smoke", "ambient": "ambient"}
 
 
 @pytest.mark.parametrize(("run", "config"), RUNS.items())
@@ -102,3 +102,24 @@ def test_committed_asymptotic_runs_judge_c5_as_the_readme_says(name):
     assert list(claims.verdict) == list(fresh.verdict)
     v = verdicts(fresh, cfg.sweep.snr_db[0]).set_index("claim").verdict
     assert list(v) == ["n/a"] * 4 + ["fails"]
+
+
+def test_committed_ambient_run_judges_next_era_against_next_mstd_as_the_readme_says():
+    """results/ambient: the claims are judged on NExT-ERA - NExT-MSTD (no other pair's rows), and
+    their verdicts at the headline 10 dB are those the README reports."""
+    from bench.claims import judge, verdicts
+
+    d = ROOT / "results" / "ambient"
+    manifest = json.loads((d / "manifest.json").read_text())
+    summary = pd.read_csv(d / "summary.csv")
+    differences = pd.read_csv(d / "differences.csv")
+    assert set(differences.reference) == {"next-mstd"}
+    fresh = judge(manifest["config"], summary, differences, pd.read_csv(d / "trends.csv"))
+    v = verdicts(fresh, 10.0, ("next-era", "next-mstd")).set_index("claim")
+    assert list(v.verdict) == ["fails", "fails", "fails", "holds", "n/a"]
+    assert v.text["C1"].startswith("NExT-ERA - NExT-MSTD mean damping")
+    # the README's first example: C1 fails on mode 1 at c = 50 (L = 101)
+    c1 = fresh[(fresh.claim == "C1") & (fresh.snr_db == 10.0) & (fresh["mode"] == 1)
+               & (fresh.part == "positive for every c")].iloc[0]
+    assert c1.verdict == "fails" and "c=50" in c1.statistic
+    assert f"{c1.estimate:.3g}" == "-1.13e-06" and f"{c1.ci_low:.3g}" == "-1.43e-06"
