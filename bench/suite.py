@@ -59,12 +59,13 @@ STATUSES = (NOT_APPLICABLE, UNINFORMATIVE, ALL_FAILED, MISIDENTIFIED, OK)
 #: The status of an estimator that does not take a scenario's family of records, by family.
 NO_FORM = {"impulse": "not applicable: no impulse form", "ambient": "not applicable: no ambient form"}
 
+#: What a suite directory holds besides its scenarios' run directories.
+SUITE_FILES = ("leaderboard.csv", "leaderboard.png", "leaderboard.pdf", "suite.json", LOCK)
+
 
 def not_applicable(status) -> bool:
     """Whether a status says the estimator does not apply to the scenario (any reason)."""
     return isinstance(status, str) and status.startswith("not applicable")
-#: What a suite directory holds besides its scenarios' run directories.
-SUITE_FILES = ("leaderboard.csv", "leaderboard.png", "leaderboard.pdf", "suite.json", LOCK)
 
 
 def row_status(realisations: int, misidentified: int, resolved: int, informative: bool) -> str:
