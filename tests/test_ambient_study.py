@@ -214,7 +214,7 @@ def test_shipped_ambient_config_loads():
     assert cfg.sweep.snr_db[:2] == (10.0, 5.0)  # the headline and C3's 5 dB
 
 
-def test_a_tiny_ambient_study_through_the_commands(tmp_path):
+def test_a_tiny_ambient_study_through_the_commands(tmp_path, no_figures):
     doc = ambient_doc(columns=[10, 20], realisations=4, snr_db=[20.0])
     cfg_file = write(tmp_path, doc)
     out = tmp_path / "run"
@@ -265,7 +265,7 @@ def test_a_tiny_ambient_study_through_the_commands(tmp_path):
     doc2 = ambient_doc(columns=[10], realisations=2, snr_db=[10.0])
     doc2["estimate"]["reference"] = "ssi-dat"
     other = tmp_path / "ssi"
-    assert invoke("run", write(tmp_path, doc2), "--out", other, "--quiet").exit_code == 0
+    assert invoke("run", write(tmp_path, doc2, "ssi.toml"), "--out", other, "--quiet").exit_code == 0
     assert not (other / "claims.csv").exists()
     res = invoke("verify", other)
     assert res.exit_code == 2 and "next-era - next-mstd (ambient records)" in res.output
