@@ -15,7 +15,7 @@ if missing:
              + " (pip install -e '.[test,oma-peers]', README \"Peers' implementations\")")
 PY
 mstd-bench reproduce --force
-for name in fig1-10k fig1-hz methods mimo peers peers-ambient asymptotic asymptotic-sigma; do
+for name in fig1-10k fig1-hz methods mimo peers peers-ambient asymptotic asymptotic-sigma ambient; do
   mstd-bench run "configs/$name.toml" --force --quiet
 done
 mstd-bench run configs/smoke.toml --out results/baselines/smoke --force --quiet
