@@ -274,18 +274,26 @@ def cell_states(board: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out, columns=["method", "scenario", "state", "value", "unresolved"])
 
 
+#: A method is ranked where it is ``ok`` on at least this share of the cells of the method ``ok``
+#: on most (:func:`ranking`).
+RANK_SHARE = 0.5
+
+
 def ranking(board: pd.DataFrame) -> tuple[pd.Series, int]:
     """Each estimator's median ``rms_over_crb`` over the cells every ranked estimator scored.
 
     A cell is a (scenario, mode) whose row is ``ok`` for every ranked method, so that the
     medians are over the same cells (a method not applicable to a scenario, or with a bound
-    uninformative there, would otherwise be ranked on an easier set). A method with no ``ok``
-    row at all (one that resolves no mode anywhere) cannot be ranked and is not let empty the
-    common set: its median is NaN, listed last. Returns the medians, best first, and the number
-    of cells. A leaderboard of both families has no common cell (no built-in estimator takes
-    both): :func:`rankings` ranks each family apart.
+    uninformative there, would otherwise be ranked on an easier set). A method ``ok`` on fewer
+    than :data:`RANK_SHARE` of the cells of the method ``ok`` on most (one that resolves no
+    mode anywhere, or most modes nowhere) cannot be ranked and is not let shrink the common set
+    to the few cells it scored: its median is NaN, listed last. Returns the medians, best
+    first, and the number of cells. A leaderboard of both families has no common cell (no
+    built-in estimator takes both): :func:`rankings` ranks each family apart.
     """
     ok = board[board.status == OK]
+    counts = ok.groupby("method").size()
+    ok = ok[ok.method.isin(counts.index[counts >= RANK_SHARE * counts.max()])]
     ranked = ok.method.nunique()
     scored = ok.groupby(["scenario", "mode"]).method.nunique()
     cells = scored[scored == ranked].index
@@ -294,6 +302,23 @@ def ranking(board: pd.DataFrame) -> tuple[pd.Series, int]:
     unranked = [m for m in dict.fromkeys(board.method) if m not in medians.index]
     return pd.concat([medians.sort_values(), pd.Series(np.nan, index=unranked)]).rename(
         "rms_over_crb"), len(cells)
+
+
+def _families(board: pd.DataFrame) -> pd.Series:
+    """Each leaderboard row's family of records (impulse where a leaderboard has no column)."""
+    return board.excitation.fillna("impulse") if "excitation" in board else \
+        pd.Series("impulse", index=board.index)
+
+
+def ok_cells(board: pd.DataFrame, family: str) -> pd.Series:
+    """The number of ``ok`` (scenario, mode) cells of each method on ``family``'s scenarios.
+
+    ``attrs["cells"]`` holds the number of the family's cells any method scored.
+    """
+    ok = board[(_families(board) == family) & (board.status == OK)]
+    counts = ok.groupby("method").size()
+    counts.attrs["cells"] = len(ok.groupby(["scenario", "mode"]))
+    return counts
 
 
 def rankings(board: pd.DataFrame) -> dict[str, tuple[pd.Series, int]]:
@@ -305,8 +330,7 @@ def rankings(board: pd.DataFrame) -> dict[str, tuple[pd.Series, int]]:
     ranked against estimators of impulse responses, and each is ranked on the cells every
     estimator of its family scored. A family no estimator takes is left out.
     """
-    family = board.excitation.fillna("impulse") if "excitation" in board else \
-        pd.Series("impulse", index=board.index)
+    family = _families(board)
     out = {}
     for name in sorted(family.unique(), key=lambda f: (f != "impulse", f)):
         sel = board[family == name]

@@ -521,6 +521,23 @@ def test_an_estimator_that_scores_no_cell_does_not_empty_the_ranking():
     assert list(best.index) == ["kung", "era", "ls"] and np.isnan(best["ls"])
 
 
+def test_an_estimator_ok_on_few_cells_does_not_shrink_the_common_set():
+    # as oma-python's windowed SSI on the ambient scenarios: ok on 1 of 4 cells; the others are
+    # ranked over the 3 cells each scored, not over the one it scored
+    from bench.suite import ranking
+
+    rows = [(s, m, 1, "ok", v) for s, vals in (("a", (1.0, 2.0, 9.0)), ("b", (1.1, 1.4, None)),
+                                               ("c", (1.3, 1.2, None)), ("d", (None, 1.0, None)))
+            for m, v in zip(("x", "y", "win"), vals, strict=True) if v is not None]
+    rows += [("b", "win", 1, "mostly misidentified", np.nan),
+             ("c", "win", 1, "mostly misidentified", np.nan),
+             ("d", "x", 1, "all failed", np.nan), ("d", "win", 1, "all failed", np.nan)]
+    board = pd.DataFrame(rows, columns=["scenario", "method", "mode", "status", "rms_over_crb"])
+    best, cells = ranking(board)
+    assert cells == 3 and list(best.index) == ["x", "y", "win"] and np.isnan(best["win"])
+    assert best.drop("win").to_dict() == {"x": 1.1, "y": 1.4}
+
+
 def test_rankings_never_compare_the_families():
     """An estimator of ambient records is ranked with the other estimators of ambient records on
     the ambient scenarios' common cells, never against the impulse estimators (which share no

@@ -69,11 +69,14 @@ def suite(
                      working=lambda name: working(f"suite {name}", quiet, root,
                                                   "scenarios and work are"))
     if not quiet:
-        from ..suite import rankings
+        from ..suite import ok_cells, rankings
 
         typer.echo(f"{len(done.runs)} scenarios x {len(done.contenders)} estimators -> {root}")
         for family, (best, cells) in rankings(done.board).items():
             typer.echo(f"{family} records: median RMS / sqrt(CRB) over the {cells} (scenario, "
                        f"mode) cells every {family} estimator scored")
+            scored = ok_cells(done.board, family)
             for m, v in best.items():
-                typer.echo(f"  {m:14} {v:.3g}" if v == v else f"  {m:14} not ranked: no cell ok")
+                typer.echo(f"  {m:14} {v:.3g}" if v == v else
+                           f"  {m:14} not ranked: ok on {scored.get(m, 0)} of "
+                           f"{scored.attrs['cells']} cells")
