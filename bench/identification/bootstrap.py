@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..crb import residue_crb
-from .realization import JOINT_METHODS, batch_poles, gram_block
+from .realization import JOINT_METHODS, batch_poles_at, gram_block
 from .records import apply_detrend
 from .shapes import BLOCK
 
@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 
 def bootstrap(fitted: np.ndarray, noise_sigma: np.ndarray, modes: np.ndarray, *, dt: float,
               columns: int, order: int, method: str, detrend: str, replicates: int, seed: int,
-              progress=None, noise=None) -> np.ndarray:
+              progress=None, noise=None, orders_of=None) -> np.ndarray:
     """Re-identify ``replicates`` records simulated from an identified model.
 
     Record ``k`` is ``fitted + noise_sigma * e_k``, ``e_k`` the project's unit draw of
@@ -44,7 +44,12 @@ def bootstrap(fitted: np.ndarray, noise_sigma: np.ndarray, modes: np.ndarray, *,
     resolution gate (:func:`bench.kernels.within_gate`, half the distance to the nearest other
     mode), as in the benchmark's pairing: a replicate whose pole for a mode lies nearer another
     mode, or far from every mode, has missed the mode (it is counted, not let into the spread,
-    where one such pole would widen the interval by a jump between modes).
+    where one such pole would widen the interval by a jump between modes). With ``orders_of``
+    (per mode the orders of its cluster in a stabilisation diagram) a replicate is identified at
+    each of those orders, its poles at an order are paired with the modes whose clusters hold
+    that order, and its estimate of a mode is the median pole by damping over the mode's orders
+    (:func:`bench.identification.reporting.median_pole_rows`): the reported pole is taken the
+    same way.
 
     Parameters
     ----------
@@ -58,6 +63,8 @@ def bootstrap(fitted: np.ndarray, noise_sigma: np.ndarray, modes: np.ndarray, *,
         ``progress(done, total)`` after each block of records.
     noise : sequence of bench.noise.AutoRegressive, optional
         One unit-variance noise model per channel (default: white in every channel).
+    orders_of : sequence of tuple of int, optional
+        Per mode the orders its estimate is the median over (default: ``order`` for every mode).
 
     Returns
     -------
@@ -65,21 +72,48 @@ def bootstrap(fitted: np.ndarray, noise_sigma: np.ndarray, modes: np.ndarray, *,
         The replicates' poles paired with each mode, NaN where a mode found no partner
         within its gate.
     """
-    from ..kernels import assign_to_modes, continuous_poles, within_gate
     from ..signals import standard_noise
 
     n_samp, p = fitted.shape
+    if orders_of is None:
+        orders_of = [(order,)] * len(modes)
+    every = sorted({n for held in orders_of for n in held})
     out = np.empty((replicates, len(modes)), complex)
     block = gram_block(columns + 1) if method in JOINT_METHODS else 1
     for start in range(0, replicates, block):
         ks = np.arange(start, min(start + block, replicates))
         y = fitted[None] + _coloured(standard_noise(seed, ks, n_samp, (p,)), noise) * noise_sigma
         y = apply_detrend(y, detrend, axis=1)
-        z = batch_poles(y, columns, order, method)
-        s = assign_to_modes(continuous_poles(z, dt), modes)
-        out[ks] = np.where(within_gate(s, modes), s, np.nan + 0j)
+        out[ks] = _paired(batch_poles_at(y, columns, every, method), modes, orders_of, dt)
         if progress is not None:
             progress(int(ks[-1]) + 1, replicates)
+    return out
+
+
+def _paired(z_at: dict, modes: np.ndarray, orders_of, dt: float) -> np.ndarray:
+    """Each mode's pole in a batch of replicates (B, M): the median over its orders, NaN if none.
+
+    At each order the poles are paired with the modes whose clusters hold the order, by the
+    minimum-total-distance assignment and within each mode's resolution gate.
+    """
+    from ..kernels import assign_to_modes, continuous_poles, gate_radius
+    from .reporting import median_pole_rows
+
+    b = len(next(iter(z_at.values())))
+    radius, w = gate_radius(modes), np.abs(modes)  # the gates of all the modes, at every order
+    per = {}  # (mode, order) -> (B,) paired pole
+    for n, z in z_at.items():
+        which = np.array([m for m, held in enumerate(orders_of) if n in held], int)
+        if not len(which):
+            continue
+        s = assign_to_modes(continuous_poles(z, dt), modes[which])
+        with np.errstate(invalid="ignore"):
+            s = np.where(np.abs(np.abs(s) - w[which]) < radius[which], s, np.nan + 0j)
+        for j, m in enumerate(which):
+            per[m, n] = s[:, j]
+    out = np.empty((b, len(modes)), complex)
+    for m, held in enumerate(orders_of):
+        out[:, m] = median_pole_rows(np.column_stack([per[m, n] for n in held]))
     return out
 
 
@@ -287,12 +321,27 @@ def whiteness_notes(info: dict, kind: str) -> list[str]:
     return [head + tail]
 
 
+#: A bootstrap standard deviation more than this many times the Cramér–Rao bound says that the
+#: estimator, not the data, limits the estimate: its interval is flagged ``estimator_limited``
+#: and its coverage is not claimed. An efficient estimator's spread is the bound; ERA and MSTD on
+#: the benchmark's scenarios run at a median of about 1.2 times it, and the bootstrap's own
+#: estimate of a spread from R records is within about 3 / sqrt(2 R) of it (25 % at 70 records),
+#: so a ratio of 3 is neither Monte Carlo error nor ordinary inefficiency: the estimate sits
+#: where the estimator is unstable (a split or mixed pole, an order where the mode is barely
+#: held), its distribution is far from the normal one the interval assumes, and the coverage
+#: measured on synthetic records (python -m bench.coverage) does not extend there.
+ESTIMATOR_LIMIT = 3.0
+
+
 def record_uncertainty(fitted, sigma, poles, resid, dt, settings: Settings, order: int, notes,
-                 progress, residual) -> dict:
+                 progress, residual, orders_of=None) -> dict:
     """Bootstrap and bound figures of every mode (NaN for empty slots).
 
     ``residual`` (N, p) is the record less ``fitted``: its noise model (:func:`residual_noise`)
-    colours the bootstrap's noise and whitens the bound.
+    colours the bootstrap's noise and whitens the bound. ``orders_of`` (per mode, with a
+    diagram's per-mode reporting) the orders each mode's replicates take their median over.
+    Per mode and quantity, ``*_estimator_limited`` is True where the bootstrap's standard
+    deviation exceeds :data:`ESTIMATOR_LIMIT` times the bound (a warning names them).
     """
     valid = np.isfinite(poles)
     n_samp = fitted.shape[0]
@@ -302,7 +351,8 @@ def record_uncertainty(fitted, sigma, poles, resid, dt, settings: Settings, orde
     est = bootstrap(fitted, sigma, poles[valid], dt=dt, columns=settings.columns, order=order,
                     method=settings.method, detrend=settings.detrend,
                     replicates=settings.uncertainty, seed=settings.seed, progress=report,
-                    noise=models)
+                    noise=models, orders_of=None if orders_of is None else
+                    [held for held, ok in zip(orders_of, valid, strict=True) if ok])
     w = np.abs(poles[valid])
     f_hat, d_hat = w / (2 * np.pi), -poles[valid].real / w
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -321,12 +371,36 @@ def record_uncertainty(fitted, sigma, poles, resid, dt, settings: Settings, orde
         arr = np.full(m_count, np.nan)
         arr[valid] = bound
         out[f"{name}_crb"] = arr
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[f"{name}_estimator_limited"] = out[f"{name}_std"] > ESTIMATOR_LIMIT * arr
     fails = np.zeros(m_count, int)
     fails[valid] = interval_summary(f_star, f_hat, settings.confidence)["failures"]
     out["failures"] = fails
+    notes += limited_notes(out)
     worst = int(fails.max()) if m_count else 0
     if worst > 0.1 * settings.uncertainty:
         notes.append(f"{worst} of {settings.uncertainty} bootstrap records did not find mode "
                      f"{int(np.argmax(fails)) + 1}: its figures use the rest and understate "
                      "its uncertainty")
     return out
+
+
+def limited_notes(out: dict) -> list[str]:
+    """A warning naming the modes whose bootstrap spread is far above the bound, if any."""
+    parts, which = [], set()
+    for q in ("frequency", "damping"):
+        for m in np.flatnonzero(out[f"{q}_estimator_limited"]):
+            which.add(int(m) + 1)
+            parts.append(f"{q} of mode {m + 1}: "
+                         f"{out[f'{q}_std'][m] / out[f'{q}_crb'][m]:.3g} times the bound")
+    if not parts:
+        return []
+    many = len(which) > 1
+    return [f"the bootstrap spread is far above the Cramér-Rao bound ({'; '.join(parts)}; more "
+            f"than {ESTIMATOR_LIMIT:g} times counts as far): the estimator, not the data, limits "
+            f"mode{'s' if many else ''} {', '.join(map(str, sorted(which)))} here (a split or "
+            "mixed pole, or an order that barely holds the mode), so the coverage of "
+            f"{'their' if many else 'its'} interval is not claimed (estimator_limited); look at "
+            f"{'their' if many else 'its'} poles in the stabilisation diagram and identify at an "
+            "order where the mode stands alone (--order), or over a span or channels where it is "
+            "stronger"]

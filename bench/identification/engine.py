@@ -18,6 +18,7 @@ from ..rules import MAX_COLUMNS
 from .bootstrap import record_uncertainty
 from .realization import poles_by_method
 from .records import apply_detrend, mean_std
+from .reporting import mode_picks, model_poles
 from .shapes import fit_order, mac, mode_energy, mpc, normalised_shape
 from .stabilisation import (
     MIN_ENERGY,
@@ -111,6 +112,7 @@ class RecordResult:
     cluster: dict | None = None
     uncertainty: dict | None = None
     warnings: tuple[str, ...] = ()
+    mode_order: np.ndarray | None = None  # per mode, the order its pole is taken at
 
 
 def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None) -> RecordResult:
@@ -138,7 +140,7 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
                      f"floor: the data hold at most {rank} pole(s) (a constant, an impulse or "
                      f"too few modes), so orders above {rank} are cut to {rank}")
 
-    stab = stats = None
+    stab = stats = picks = None
     if settings.orders:
         stab, local = diagram(at, settings, dt, p, progress)
         # the physical modes are the diagram's, whatever order they are reported at: each is
@@ -153,7 +155,13 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
         order = own if settings.order is None else settings.order
         if order != own:
             stats = modes_of(stab, local, order)[1]
-        fit = fit_order(y, at(order), dt)
+        if settings.order is None:  # each mode from its own cluster (bench.identification.reporting)
+            picks = mode_picks(stab, local)
+            own_held = modes_of(stab, local, own)[1]["index"]
+            fit = fit_order(y, model_poles(picks["pole"], at(own), own_held, dt), dt)
+            stats["index"] = np.arange(len(picks["pole"]))
+        else:
+            fit = fit_order(y, at(order), dt)
         notes += absent_notes(stats, order, own, held_own)
     else:
         order = settings.order
@@ -181,8 +189,9 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
         notes += offset_notes(fit["z"], raw_mean, raw_std, n_samp)
     unc = None
     if settings.uncertainty and ok.any():
-        unc = record_uncertainty(fit["fitted"], sigma, poles, resid, dt, settings, len(fit["z"]),
-                           notes, progress, y - fit["fitted"])
+        unc = record_uncertainty(fit["fitted"], sigma, poles, resid, dt, settings,
+                           len(fit["z"]) if picks is None else order, notes, progress, y - fit["fitted"],
+                           None if picks is None else picks["orders"])
     if stats is not None:
         stats = {k: v for k, v in stats.items() if k != "index"}
     with np.errstate(over="ignore"):  # a residue beyond double precision in y's units is inf
@@ -193,7 +202,8 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
         mpc=mpc(shapes) if m_count else np.empty(0),
         mac=mac(shapes) if m_count else np.empty((0, 0)), energy=energy,
         singular_values=sv, rank=rank, noise_sigma=sigma,
-        stabilisation=stab, cluster=stats, uncertainty=unc, warnings=tuple(notes))
+        stabilisation=stab, cluster=stats, uncertainty=unc, warnings=tuple(notes),
+        mode_order=np.full(m_count, order) if picks is None else picks["order"])
 
 
 def offset_notes(z, mean, std, n_samp) -> list[str]:

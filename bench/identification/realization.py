@@ -167,28 +167,43 @@ def batch_poles(y: np.ndarray, columns: int, order: int, method: str,
     decomposed in full by LAPACK), then the state matrix as in :class:`StateSpaceModel`. The
     other estimators (one channel only) go through :func:`bench.kernels.estimate_poles`.
     """
+    return batch_poles_at(y, columns, (order,), method, tol)[order]
+
+
+def batch_poles_at(y: np.ndarray, columns: int, orders, method: str,
+                   tol: float = BOOTSTRAP_TOL) -> dict[int, np.ndarray]:
+    """:func:`batch_poles` at several orders from one decomposition per record.
+
+    The leading subspaces are nested (:class:`StateSpaceModel`), so ERA and MSTD take the
+    leading eigenvectors of the largest order once and each order's state matrix from the first
+    ``n`` of them. Returns ``{n: poles (B, n)}``.
+    """
     from ..kernels import estimate_poles, top_eigh
     from ..kernels.contract import eigvals_or_nan
 
-    b, n_samp, p = y.shape
+    orders = sorted({int(n) for n in orders})
     if method not in JOINT_METHODS:  # a full SVD per record: in the helper thread
-        return in_thread(lambda: estimate_poles(y[..., 0], columns, order, (method,))[method]
-                          .poles)
+        return {n: in_thread(lambda n=n: estimate_poles(y[..., 0], columns, n, (method,))
+                             [method].poles) for n in orders}
+    top = orders[-1]
     m = columns + 1
     size = columns if method == "era" else m
     g = channel_gram(y, columns)
     mats = np.ascontiguousarray(g[:, :size, :size])
-    w, v, ok = top_eigh(mats, order, tol=tol, max_steps=BOOTSTRAP_STEPS)
-    w, v = w[:, :order], v[:, :, :order]
+    w, v, ok = top_eigh(mats, top, tol=tol, max_steps=BOOTSTRAP_STEPS)
+    w, v = w[:, :top], v[:, :, :top]
     for k in np.flatnonzero(~ok):  # the exact fallback, as in bench.kernels.era_mstd
         wk, vk = eigh_descending(mats[k])
-        w[k], v[k] = wk[:order], vk[:, :order]
-    if method == "era":
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a = era_state_matrix(v, w, g[:, :columns, 1:])
-    else:
-        a = shift_matrix(v)
-    return eigvals_or_nan(a)
+        w[k], v[k] = wk[:top], vk[:, :top]
+    out = {}
+    for n in orders:
+        if method == "era":
+            with np.errstate(divide="ignore", invalid="ignore"):
+                a = era_state_matrix(v[:, :, :n], w[:, :n], g[:, :columns, 1:])
+        else:
+            a = shift_matrix(v[:, :, :n])
+        out[n] = eigvals_or_nan(a)
+    return out
 
 
 def gram_block(m: int) -> int:
