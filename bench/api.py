@@ -78,13 +78,21 @@ class Identification:
         Noise standard deviation per channel, from the residual of the least-squares fit of
         all the poles of the order (units of ``y``).
     order : int or ndarray of int
-        The order the modes come from (per record with a stabilisation diagram).
+        The analysis order (per record with a stabilisation diagram: ``order`` if given, else
+        the lowest order holding every physical mode), whose model gives ``noise_sigma``.
+    mode_order : ndarray of int, shape (*batch, M)
+        The order each mode's pole is taken at (-1 for an empty slot). With a diagram and no
+        ``order``, each mode is reported from its own cluster of stable poles, its median pole
+        by damping ratio (:mod:`bench.identification.reporting`); else every mode at ``order``.
     columns : int
         Column count ``c`` of ``H1``.
     uncertainty : dict of ndarray or None
         With ``uncertainty=R``, per mode (shape (*batch, M)): ``frequency_std``,
         ``frequency_bias``, ``frequency_ci_low``, ``frequency_ci_high``, ``frequency_crb``, the
-        same for ``damping``, and ``failures`` (bootstrap records that missed the
+        same for ``damping``, ``frequency_estimator_limited`` and ``damping_estimator_limited``
+        (bool: the bootstrap std is more than :data:`bench.identification.bootstrap.ESTIMATOR_LIMIT`,
+        3, times the bound, so the estimator, not the data, limits the estimate and the interval's
+        coverage is not claimed), and ``failures`` (bootstrap records that missed the
         mode: no pole within its resolution gate, half the distance to the nearest other mode).
     records : tuple of bench.identification.RecordResult
         Each record's full result (C order over ``batch``), with its stabilisation diagram.
@@ -109,18 +117,21 @@ class Identification:
     channel_names: tuple[str, ...] = ()
     batch_shape: tuple[int, ...] = ()
     settings: _engine.Settings | None = None
+    mode_order: np.ndarray | None = None
 
     def to_frame(self, *, per_channel: bool = False, channels: Sequence[str] | None = None):
         """The modes as a tidy :class:`pandas.DataFrame`, one row per (record, mode, channel).
 
         Columns, in this order (that of ``mstd-bench identify --format csv``): ``record``
         (flat index, only for a batch), ``channel``, ``mode`` (1-based), ``frequency_hz``,
-        ``damping``, ``order``, ``energy``, ``amplitude`` and ``phase_deg`` (of the channel's
+        ``damping``, ``order`` (the order the mode's pole is taken at, :attr:`mode_order`),
+        ``energy``, ``amplitude`` and ``phase_deg`` (of the channel's
         damped sine, ``residues``), with several channels ``shape_re``,
         ``shape_im``, ``shape_abs``, ``shape_phase_deg`` and ``mpc``; with a stabilisation
         diagram ``frequency_mean``, ``frequency_spread``, ``damping_mean``, ``damping_spread``
         (over the stable orders), ``orders_stable`` and ``first_order``; with uncertainty the
-        keys of :attr:`uncertainty` (``failures`` as ``bootstrap_failures``).
+        keys of :attr:`uncertainty` (``failures`` as ``bootstrap_failures``; the
+        ``*_estimator_limited`` flags after each quantity's ``*_crb``).
 
         Parameters
         ----------
@@ -586,8 +597,10 @@ def _collect(records, batch, names, columns, settings) -> Identification:
             out_key = {"frequency_low": "frequency_ci_low", "frequency_high": "frequency_ci_high",
                        "damping_low": "damping_ci_low", "damping_high": "damping_ci_high"
                        }.get(k, k)
+            flag = k.endswith("_estimator_limited")
             unc[out_key] = pad(lambda r, k=k: r.uncertainty[k] if r.uncertainty
-                               else np.full(0, np.nan), (m_max,), np.nan, float)
+                               else np.full(0, np.nan), (m_max,), False if flag else np.nan,
+                               bool if flag else float)
     orders = np.array([r.order for r in records]).reshape(batch)
     return Identification(
         frequency_hz=pad(lambda r: r.frequency_hz, (m_max,), np.nan, float),
@@ -601,5 +614,6 @@ def _collect(records, batch, names, columns, settings) -> Identification:
         energy=pad(lambda r: r.energy, (m_max,), np.nan, float),
         noise_sigma=pad(lambda r: r.noise_sigma, (p,), np.nan, float),
         order=int(orders) if not batch else orders,
+        mode_order=pad(lambda r: r.mode_order, (m_max,), -1, int),
         columns=columns, uncertainty=unc, records=tuple(records), channel_names=names,
         batch_shape=tuple(batch), settings=settings)

@@ -11,6 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from .bootstrap import ESTIMATOR_LIMIT
+
+
+def _limited_mark(u: dict, m: int) -> str:
+    """``  * f d`` after a mode's uncertainty row where its interval is estimator-limited."""
+    which = [q[0] for q in ("frequency", "damping") if u[f"{q}_estimator_limited"][m]]
+    return "  * " + " ".join(which) if which else ""
+
 
 def _f(v) -> float:
     return float(v)
@@ -19,6 +27,11 @@ def _f(v) -> float:
 def _phase(v) -> float:
     """The phase of a complex number in degrees; NaN where it is not finite."""
     return float(np.degrees(np.angle(v))) if np.isfinite(v) else np.nan
+
+
+def _mode_order(rec, m: int) -> int:
+    """The order mode ``m``'s pole is taken at (the record's order where not per mode)."""
+    return int(rec.mode_order[m]) if rec.mode_order is not None else int(rec.order)
 
 
 def channel_names(result, record=None, per_channel: bool = False) -> list[str]:
@@ -43,7 +56,8 @@ def to_dict(result, record=None, *, file=None, per_channel: bool = False) -> dic
         modes = []
         for m in range(len(r.poles)):
             mode = {"mode": m + 1, "frequency_hz": _f(r.frequency_hz[m]),
-                    "damping": _f(r.damping[m]), "energy": _f(r.energy[m]),
+                    "damping": _f(r.damping[m]), "order": _mode_order(r, m),
+                    "energy": _f(r.energy[m]),
                     "amplitude": {c: _f(abs(r.residues[m, o])) for o, c in enumerate(chans)},
                     "phase_deg": {c: _phase(r.residues[m, o]) for o, c in enumerate(chans)}}
             if len(chans) > 1:
@@ -61,7 +75,9 @@ def to_dict(result, record=None, *, file=None, per_channel: bool = False) -> dic
                 mode["uncertainty"] = {
                     q: {"std": _f(u[f"{q}_std"][m]), "bias": _f(u[f"{q}_bias"][m]),
                         "ci_low": _f(u[f"{q}_low"][m]), "ci_high": _f(u[f"{q}_high"][m]),
-                        "crb": _f(u[f"{q}_crb"][m])} for q in ("frequency", "damping")}
+                        "crb": _f(u[f"{q}_crb"][m]),
+                        "estimator_limited": bool(u[f"{q}_estimator_limited"][m])}
+                    for q in ("frequency", "damping")}
                 mode["uncertainty"]["failures"] = int(u["failures"][m])
             modes.append(mode)
         out = {"channels": chans, "order": int(r.order), "rank": r.rank,
@@ -118,7 +134,7 @@ def frame_rows(rec, names, record) -> list[dict]:
             row = {} if record is None else {"record": record}
             row.update(channel=names[o], mode=m + 1,
                        frequency_hz=float(rec.frequency_hz[m]), damping=float(rec.damping[m]),
-                       order=rec.order, energy=float(rec.energy[m]),
+                       order=_mode_order(rec, m), energy=float(rec.energy[m]),
                        amplitude=float(abs(rec.residues[m, o])),
                        phase_deg=_phase(rec.residues[m, o]))
             if p > 1:
@@ -135,7 +151,8 @@ def frame_rows(rec, names, record) -> list[dict]:
                                 f"{q}_bias": float(u[f"{q}_bias"][m]),
                                 f"{q}_ci_low": float(u[f"{q}_low"][m]),
                                 f"{q}_ci_high": float(u[f"{q}_high"][m]),
-                                f"{q}_crb": float(u[f"{q}_crb"][m])})
+                                f"{q}_crb": float(u[f"{q}_crb"][m]),
+                                f"{q}_estimator_limited": bool(u[f"{q}_estimator_limited"][m])})
                 row["bootstrap_failures"] = int(u["failures"][m])
             rows.append(row)
     return rows
@@ -182,13 +199,17 @@ def to_text(result, record=None, *, file=None, per_channel: bool = False, show: 
         if st is not None:
             echo(f"stabilisation diagram: orders {st.orders[0]}..{st.orders[-1]} "
                  f"({len(st.orders)} orders), {len(r.poles)} physical mode(s) stable in "
-                 f">= {st.min_stable} orders; modes below from order {r.order}")
+                 f">= {st.min_stable} orders; "
+                 + ("modes below from order " + str(r.order) if r.mode_order is None or len(set(r.mode_order.tolist())) <= 1
+                    and (result.settings is None or result.settings.order is not None)
+                    else "each mode from the median pole of its cluster, at the order shown"))
         else:
             echo(f"order {r.order}")
         head = f"  {'mode':>4}  {'frequency (Hz)':>15}  {'damping ratio':>13}  {'energy':>9}"
         if len(chans) > 1:
             head += f"  {'MPC':>6}"
         if r.cluster is not None:
+            head += f"  {'order':>5}"
             head += f"  {'orders':>6}  {'f mean (Hz)':>12}  {'f spread':>9}  {'d mean':>9}  " \
                     f"{'d spread':>9}"
         echo(head)
@@ -201,7 +222,7 @@ def to_text(result, record=None, *, file=None, per_channel: bool = False, show: 
                 line = f"  {m + 1:>4}  " + f"(no pole at order {r.order})".rjust(len(line) - 8)
             if r.cluster is not None:
                 c = r.cluster
-                line += (f"  {c['orders_stable'][m]:>6d}  {c['frequency_mean'][m]:>12.8g}  "
+                line += (f"  {_mode_order(r, m):>5d}  {c['orders_stable'][m]:>6d}  {c['frequency_mean'][m]:>12.8g}  "
                          f"{c['frequency_spread'][m]:>9.2g}  {c['damping_mean'][m]:>9.5g}  "
                          f"{c['damping_spread'][m]:>9.2g}")
             echo(line)
@@ -225,7 +246,11 @@ def to_text(result, record=None, *, file=None, per_channel: bool = False, show: 
                      f"  {u['frequency_crb'][m]:>9.3g}  {u['damping_std'][m]:>9.3g}"
                      f"  {u['damping_bias'][m]:>10.3g}  [{u['damping_low'][m]:>9.5g}, "
                      f"{u['damping_high'][m]:>9.5g}]  {u['damping_crb'][m]:>9.3g}  "
-                     f"{u['failures'][m]:>6d}")
+                     f"{u['failures'][m]:>6d}" + _limited_mark(u, m))
+            if any(u[f"{q}_estimator_limited"].any() for q in ("frequency", "damping")):
+                echo(f"  * estimator-limited (f: frequency, d: damping): the bootstrap std is "
+                     f"more than {ESTIMATOR_LIMIT:g} times the bound; the interval's coverage is "
+                     "not claimed")
         if len(chans) > 1 and len(r.poles):
             echo("mode shapes (unit norm, largest entry real and positive): magnitude "
                  "and phase (deg)")
