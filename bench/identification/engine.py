@@ -32,6 +32,7 @@ from .stabilisation import (
     drop_modes,
     modes_of,
 )
+from .traps import trap_notes
 
 # ------------------------------------------------------------------ one record, end to end
 
@@ -43,6 +44,9 @@ DEFAULT_COLUMNS_MIN, DEFAULT_COLUMNS_PER_ORDER = 800, 20
 #: Without detrending, a mean above this fraction of the standard deviation is warned about (a
 #: free decay's own mean is a few per cent of it).
 OFFSET_RATIO = 0.25
+#: ... and only where the fitted modes leave at least this fraction of the standard deviation
+#: of the mean unexplained (the mean of a slow mode's decay is its own, and the fit holds it).
+UNEXPLAINED_RATIO = 0.1
 
 
 #: The data pass untouched inside this peak range, else they are scaled by a power of 2.
@@ -186,7 +190,12 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
     energy[ok] = mode_energy(poles[ok], resid[ok], sigma, dt, n_samp)
     if settings.detrend == "none" and peak > 0 and (stab is None or settings.order is not None):
         # (a diagram's own choice of order already has room for an offset's pole)
-        notes += offset_notes(fit["z"], raw_mean, raw_std, n_samp)
+        notes += offset_notes(fit["z"], raw_mean, raw_std, n_samp,
+                              np.mean(y - fit["fitted"], axis=0) * unit)
+    mode_order = np.full(m_count, order) if picks is None else picks["order"]
+    if peak > 0 and m_count:
+        notes += trap_notes(y, dt, settings, poles, shapes, mpc(shapes), fit["z"], mode_order,
+                            resid, sigma)
     unc = None
     if settings.uncertainty and ok.any():
         unc = record_uncertainty(fit["fitted"], sigma, poles, resid, dt, settings,
@@ -203,11 +212,17 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
         mac=mac(shapes) if m_count else np.empty((0, 0)), energy=energy,
         singular_values=sv, rank=rank, noise_sigma=sigma,
         stabilisation=stab, cluster=stats, uncertainty=unc, warnings=tuple(notes),
-        mode_order=np.full(m_count, order) if picks is None else picks["order"])
+        mode_order=mode_order)
 
 
-def offset_notes(z, mean, std, n_samp) -> list[str]:
-    """Warnings about a constant offset or a slow drift left in the record."""
+def offset_notes(z, mean, std, n_samp, unexplained=None) -> list[str]:
+    """Warnings about a constant offset or a slow drift left in the record.
+
+    ``unexplained`` is the mean of the residual of the fit (per channel): a mean large against
+    the signal is warned about only where the fitted modes leave a good part of it
+    (:data:`UNEXPLAINED_RATIO` of the standard deviation); a free decay of a slow mode has a
+    large mean of its own, which detrending would remove and cost the mode.
+    """
     out = []
     slow = z[(z.imag == 0) & (z.real > 0)]
     slow = slow[np.abs(np.log(slow)) * n_samp < 1.0]
@@ -217,9 +232,15 @@ def offset_notes(z, mean, std, n_samp) -> list[str]:
                    "the order by 2 to keep it in the model (a stabilisation diagram does), or "
                    "detrend (mean or linear) to remove it first")
     big = np.abs(mean) > OFFSET_RATIO * std
+    if unexplained is not None:
+        big &= np.abs(unexplained) > UNEXPLAINED_RATIO * std
     if big.any() and not len(slow):
         o = int(np.argmax(big))
         out.append(f"channel {o + 1}: the mean ({mean[o]:.4g}) is large against the signal "
-                   f"(standard deviation {std[o]:.4g}); if it is an offset, detrending (mean) "
-                   "removes it")
+                   f"(standard deviation {std[o]:.4g}) and the modes found leave "
+                   f"{unexplained[o] if unexplained is not None else mean[o]:.4g} of it "
+                   "unexplained: an offset the order has no room for; raise the order by 2 "
+                   "(the offset then takes a real pole; a stabilisation diagram does it by "
+                   "itself), or detrend (mean) if it is a sensor's offset (detrending also "
+                   "removes a decay's own mean, which costs a slow mode)")
     return out

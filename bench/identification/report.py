@@ -196,12 +196,12 @@ def to_text(result, record=None, *, file=None, per_channel: bool = False, show: 
         if per_channel:
             echo(f"\nchannel {names[k]}")
         st = r.stabilisation
+        fixed = result.settings is None or result.settings.order is not None
         if st is not None:
             echo(f"stabilisation diagram: orders {st.orders[0]}..{st.orders[-1]} "
                  f"({len(st.orders)} orders), {len(r.poles)} physical mode(s) stable in "
                  f">= {st.min_stable} orders; "
-                 + ("modes below from order " + str(r.order) if r.mode_order is None or len(set(r.mode_order.tolist())) <= 1
-                    and (result.settings is None or result.settings.order is not None)
+                 + (f"modes below from order {r.order}" if fixed
                     else "each mode from the median pole of its cluster, at the order shown"))
         else:
             echo(f"order {r.order}")
@@ -222,9 +222,9 @@ def to_text(result, record=None, *, file=None, per_channel: bool = False, show: 
                 line = f"  {m + 1:>4}  " + f"(no pole at order {r.order})".rjust(len(line) - 8)
             if r.cluster is not None:
                 c = r.cluster
-                line += (f"  {_mode_order(r, m):>5d}  {c['orders_stable'][m]:>6d}  {c['frequency_mean'][m]:>12.8g}  "
-                         f"{c['frequency_spread'][m]:>9.2g}  {c['damping_mean'][m]:>9.5g}  "
-                         f"{c['damping_spread'][m]:>9.2g}")
+                line += (f"  {_mode_order(r, m):>5d}  {c['orders_stable'][m]:>6d}  "
+                         f"{c['frequency_mean'][m]:>12.8g}  {c['frequency_spread'][m]:>9.2g}  "
+                         f"{c['damping_mean'][m]:>9.5g}  {c['damping_spread'][m]:>9.2g}")
             echo(line)
         if not len(r.poles):
             echo("  (no mode)")
