@@ -149,9 +149,10 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
         stab, local = diagram(at, settings, dt, p, progress)
         # the physical modes are the diagram's, whatever order they are reported at: each is
         # weighed at the diagram's own order, or the order nearest it that holds a pole of it
+        fits: dict = {}  # each order's fit, once
         while True:  # drop the modes that do not stand out of the noise, then re-pick
             own, stats = modes_of(stab, local, None)
-            weak = cluster_energy(y, at, stab, local, own, dt) < MIN_ENERGY
+            weak = cluster_energy(y, at, stab, local, own, dt, fits) < MIN_ENERGY
             if not weak.any():
                 break
             stab = drop_modes(stab, np.flatnonzero(weak) + 1)
@@ -165,7 +166,7 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
             fit = fit_order(y, model_poles(picks["pole"], at(own), own_held, dt), dt)
             stats["index"] = np.arange(len(picks["pole"]))
         else:
-            fit = fit_order(y, at(order), dt)
+            fit = fits.get(order) or fit_order(y, at(order), dt)
         notes += absent_notes(stats, order, own, held_own)
     else:
         order = settings.order

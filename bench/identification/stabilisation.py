@@ -226,11 +226,12 @@ def modes_of(stab: Stabilisation, local: np.ndarray, order: int | None) -> tuple
 
 
 def cluster_energy(y: np.ndarray, at, stab: Stabilisation, local: np.ndarray, order: int,
-                    dt: float) -> np.ndarray:
+                    dt: float, fits: dict | None = None) -> np.ndarray:
     """Each physical mode's :func:`mode_energy`, at ``order`` or the order nearest it holding it.
 
     A mode without a pole at ``order`` (when no order holds every mode) is weighed at the
-    nearest order that has one (the lower of two as near), in that order's fit.
+    nearest order that has one (the lower of two as near), in that order's fit. ``fits``
+    keeps each order's :func:`fit_order` for the next call (a fit of a long record costs most).
     """
     count = int(stab.mode.max()) if len(stab.mode) else 0
     where: dict[int, list[tuple[int, int]]] = {}  # order -> [(mode, its pole's local index)]
@@ -240,7 +241,11 @@ def cluster_energy(y: np.ndarray, at, stab: Stabilisation, local: np.ndarray, or
         where.setdefault(int(stab.order[k]), []).append((m, int(local[k])))
     energy = np.zeros(count)
     for n, pairs in where.items():
-        fit = fit_order(y, at(n), dt)
+        fit = fits.get(n) if fits is not None else None
+        if fit is None:
+            fit = fit_order(y, at(n), dt)
+            if fits is not None:
+                fits[n] = fit
         modes, idx = (np.array(v) for v in zip(*pairs, strict=True))
         energy[modes] = mode_energy(fit["s"][idx], fit["c"][idx], fit["sigma"], dt, y.shape[0])
     return energy

@@ -21,6 +21,8 @@ import numpy as np
 #: ``QUIET_RMS`` of the peak over at least ``QUIET_MIN`` samples. A decay starting from zero
 #: rises smoothly (the RMS of a ramp up to the onset is 0.58 of it, far above 0.3 of it).
 QUIET_ONSET, QUIET_RMS, QUIET_MIN = 0.1, 0.03, 10
+#: Samples looked at first for the onset (then eight times as many, until it is found).
+QUIET_HEAD = 2**14
 #: Sample 0 is flagged when it lies this many standard errors off the fit of the modes (and
 #: at least this fraction of the peak, so that rounding in a noise-free record is not).
 FEED_THROUGH_SIGMAS, FEED_THROUGH_REL = 10.0, 1e-6
@@ -48,7 +50,12 @@ def quiet_start(y: np.ndarray) -> tuple[int, int] | None:
     peak = np.max(np.abs(y), axis=0)
     if not (peak > 0).any():
         return None
-    e = np.max(np.abs(y[:, peak > 0]) / peak[peak > 0], axis=1)
+    head = QUIET_HEAD
+    while True:  # the onset is near the start of a record: look at its head first
+        e = np.max(np.abs(y[:head, peak > 0]) / peak[peak > 0], axis=1)
+        if (e > QUIET_ONSET).any() or head >= len(y):
+            break
+        head *= 8
     onset = int(np.argmax(e > QUIET_ONSET))
     if onset < QUIET_MIN or np.sqrt(np.mean(e[:onset] ** 2)) > QUIET_RMS:
         return None
@@ -270,9 +277,13 @@ def trap_notes(y: np.ndarray, dt: float, settings, poles: np.ndarray, shapes: np
         f_full = np.abs(poles) / (2 * np.pi)
         first, second = half_frequencies(y, dt, settings, np.where(ok, poles, np.nan),
                                          np.where(ok, orders, 2))
-        scale = np.full(len(poles), np.inf)
-        with np.errstate(all="ignore"):
-            scale[ok] = halves_scale(poles[ok], residues[ok], sigma, dt, len(y) // 2)
+        scale = np.zeros(len(poles))
+        # the bound only where the difference is large at all (a drift is rare; the bound of
+        # half a long multi-channel record costs seconds), each such mode on its own
+        for m in np.flatnonzero(halves_drift(f_full, first, second, scale) & ok):
+            with np.errstate(all="ignore"):
+                scale[m] = halves_scale(poles[m:m + 1], residues[m:m + 1], sigma, dt,
+                                        len(y) // 2)[0]
         for m in np.flatnonzero(halves_drift(f_full, first, second, np.nan_to_num(scale,
                                                                                   nan=np.inf))):
             notes.append(f"mode {m + 1}'s frequency moves from {first[m]:.5g} Hz in the first "
