@@ -170,8 +170,9 @@ class Identification:
             ``channels``, ``method``, ``identification`` (``joint`` or ``per-channel``),
             ``columns``, ``detrend`` and ``records``: per record its ``channels``, ``order``,
             ``rank``, ``noise_sigma``, ``modes`` (frequency, damping, energy, amplitude and
-            phase per channel; with several channels ``mpc`` and ``shape``; ``stabilisation``
-            and ``uncertainty`` figures where computed), the first 48 ``singular_values``,
+            phase per channel, the ``order`` the mode is taken at; with several channels ``mpc``
+            and ``shape``; ``stabilisation`` and ``uncertainty`` figures where computed, the
+            latter with ``estimator_limited`` per quantity), the first 48 ``singular_values``,
             ``mac``, the ``stabilisation`` diagram's poles, the ``bootstrap``'s settings and
             noise model, and its ``warnings``.
         """
@@ -375,8 +376,8 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
         Sampling interval (s), in ``[1e-12, 1e12]``.
     order : int, optional
         Model order, even, at most :data:`MAX_ORDER` (4000): twice the number of modes sought
-        (default 4; with ``orders``, the lowest order of the diagram holding every physical
-        mode). A record shorter than ``n + ceil(n / p)`` samples (``p`` channels) is too short
+        (default 4; with ``orders``, each mode at its own order, and ``order`` the lowest order
+        of the diagram holding every physical mode, the analysis order). A record shorter than ``n + ceil(n / p)`` samples (``p`` channels) is too short
         for order ``n``.
     columns : int, optional
         Column count ``c`` of ERA's ``H1``; ``H`` is ``(N - c) x (c + 1)`` per channel with
@@ -396,8 +397,10 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
         A stabilisation diagram: identify at every order (even, increasing, at most
         :data:`MAX_ORDERS` of them up to :data:`MAX_ORDER`, from one decomposition), classify
         each pole against the previous order and cluster the stable ones into physical modes;
-        the modes reported are those, at ``order`` (see the README): a mode without a pole
-        there is NaN but for its figures over the diagram, and warned about.
+        the modes reported are those, each from its own cluster (its median pole by damping
+        ratio, at its own order: :attr:`Identification.mode_order`), or all at ``order`` when
+        given (see the README): a mode without a pole there is NaN but for its figures over the
+        diagram, and warned about.
     tol_frequency, tol_damping : float
         Stability tolerances, relative to the previous order's pole (1 % and 5 %).
     min_mac : float
@@ -451,7 +454,9 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
         A constant offset left in a record, fewer singular values above the rounding floor than
         the order, physical modes of a diagram without a pole at the order reported, bootstrap
         records that missed a mode, a residual that is not white (Ljung–Box, with
-        ``uncertainty``).
+        ``uncertainty``), an estimator-limited interval, and the traps of
+        :mod:`bench.identification.traps` (a quiet pre-trigger segment, a feed-through sample 0,
+        a harmonic, a time skew between channels, a frequency drift between the halves).
 
     Notes
     -----

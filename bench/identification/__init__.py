@@ -10,6 +10,11 @@
     Residues by least squares, mode shapes, MPC, MAC, each mode's energy.
 :mod:`.stabilisation`
     The stabilisation diagram: poles classified order by order and clustered into modes.
+:mod:`.reporting`
+    Each physical mode of a diagram reported from its own cluster: its median pole by damping.
+:mod:`.traps`
+    Detectors of traps in a record (a quiet start, a feed-through sample, a harmonic, a time
+    skew, a drift between the halves), as pure functions, and their warnings.
 :mod:`.bootstrap`
     The parametric bootstrap, its intervals and the residual's noise model (the bound beside it
     is :func:`bench.crb.residue_crb`).
@@ -17,8 +22,8 @@
     One record end to end (:func:`identify_record`), the stages composed.
 
 The public entry point is :func:`bench.identify` (:mod:`bench.api`); the command is
-``mstd-bench identify``. Dependencies point one way: engine -> bootstrap -> stabilisation ->
-shapes, realization -> :mod:`bench.kernels`, records.
+``mstd-bench identify``. Dependencies point one way: engine -> traps, bootstrap -> reporting
+-> stabilisation -> shapes, realization -> :mod:`bench.kernels`, records.
 """
 
 from .bootstrap import NOISE_MODELS, interval_summary, residual_noise
