@@ -377,8 +377,8 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
     order : int, optional
         Model order, even, at most :data:`MAX_ORDER` (4000): twice the number of modes sought
         (default 4; with ``orders``, each mode at its own order, and ``order`` the lowest order
-        of the diagram holding every physical mode, the analysis order). A record shorter than ``n + ceil(n / p)`` samples (``p`` channels) is too short
-        for order ``n``.
+        of the diagram holding every physical mode, the analysis order). A record shorter than
+        ``n + ceil(n / p)`` samples (``p`` channels) is too short for order ``n``.
     columns : int, optional
         Column count ``c`` of ERA's ``H1``; ``H`` is ``(N - c) x (c + 1)`` per channel with
         ``H[i, j] = y[i + j]`` (:mod:`bench.kernels.hankel`). Default
