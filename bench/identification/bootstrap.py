@@ -331,6 +331,9 @@ def whiteness_notes(info: dict, kind: str) -> list[str]:
 #: held), its distribution is far from the normal one the interval assumes, and the coverage
 #: measured on synthetic records (python -m bench.coverage) does not extend there.
 ESTIMATOR_LIMIT = 3.0
+#: ... and only a spread above this fraction of the value: a noise-free record's spread and bound
+#: are both rounding, whose ratio says nothing about the estimator.
+ROUNDING = 1e-9
 
 
 def record_uncertainty(fitted, sigma, poles, resid, dt, settings: Settings, order: int, notes,
@@ -341,7 +344,8 @@ def record_uncertainty(fitted, sigma, poles, resid, dt, settings: Settings, orde
     colours the bootstrap's noise and whitens the bound. ``orders_of`` (per mode, with a
     diagram's per-mode reporting) the orders each mode's replicates take their median over.
     Per mode and quantity, ``*_estimator_limited`` is True where the bootstrap's standard
-    deviation exceeds :data:`ESTIMATOR_LIMIT` times the bound (a warning names them).
+    deviation exceeds :data:`ESTIMATOR_LIMIT` times the bound and :data:`ROUNDING` of the value
+    (a warning names them).
     """
     valid = np.isfinite(poles)
     n_samp = fitted.shape[0]
@@ -371,8 +375,11 @@ def record_uncertainty(fitted, sigma, poles, resid, dt, settings: Settings, orde
         arr = np.full(m_count, np.nan)
         arr[valid] = bound
         out[f"{name}_crb"] = arr
+        value = np.full(m_count, np.nan)
+        value[valid] = hat
         with np.errstate(invalid="ignore", divide="ignore"):
-            out[f"{name}_estimator_limited"] = out[f"{name}_std"] > ESTIMATOR_LIMIT * arr
+            out[f"{name}_estimator_limited"] = (out[f"{name}_std"] > ESTIMATOR_LIMIT * arr) \
+                & (out[f"{name}_std"] > ROUNDING * np.abs(value))
     fails = np.zeros(m_count, int)
     fails[valid] = interval_summary(f_star, f_hat, settings.confidence)["failures"]
     out["failures"] = fails

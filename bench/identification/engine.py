@@ -16,7 +16,7 @@ import numpy as np
 
 from ..rules import MAX_COLUMNS
 from .bootstrap import record_uncertainty
-from .realization import poles_by_method
+from .realization import JOINT_METHODS, poles_by_method
 from .records import apply_detrend, mean_std
 from .reporting import mode_picks, model_poles
 from .shapes import fit_order, mac, mode_energy, mpc, normalised_shape
@@ -201,7 +201,7 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
     if settings.uncertainty and ok.any():
         unc = record_uncertainty(fit["fitted"], sigma, poles, resid, dt, settings,
                            len(fit["z"]) if picks is None else order, notes, progress, y - fit["fitted"],
-                           None if picks is None else picks["orders"])
+                           _bootstrap_orders(picks, settings.method))
     if stats is not None:
         stats = {k: v for k, v in stats.items() if k != "index"}
     with np.errstate(over="ignore"):  # a residue beyond double precision in y's units is inf
@@ -214,6 +214,19 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
         singular_values=sv, rank=rank, noise_sigma=sigma,
         stabilisation=stab, cluster=stats, uncertainty=unc, warnings=tuple(notes),
         mode_order=mode_order)
+
+
+def _bootstrap_orders(picks, method: str):
+    """The orders each mode's bootstrap estimate is the median over (None: the one order).
+
+    Its cluster's orders for ERA and MSTD (every order from one decomposition); for the
+    one-channel estimators, where each order costs a full SVD of every record, the mode's own.
+    """
+    if picks is None:
+        return None
+    if method in JOINT_METHODS:
+        return picks["orders"]
+    return [(int(n),) for n in picks["order"]]
 
 
 def offset_notes(z, mean, std, n_samp, unexplained=None) -> list[str]:
