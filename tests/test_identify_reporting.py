@@ -98,3 +98,24 @@ def test_median_rules_agree_between_the_report_and_the_bootstrap():
     # batched equals one row at a time
     for k in range(2):
         assert median_pole_rows(rows[k:k + 1])[0] == got[k]
+
+
+def test_every_physical_mode_has_its_own_order_where_no_order_holds_them_all():
+    from bench.identification.reporting import mode_picks
+    from bench.identification.stabilisation import Stabilisation, modes_of
+
+    # mode 1 stable at orders 2..6 only, mode 2 at 8..12 only: no order holds both
+    order = np.array([2, 4, 6, 8, 10, 12])
+    f = np.array([1.0, 1.001, 1.0, 5.0, 5.001, 5.0])
+    d = np.array([0.02, 0.021, 0.019, 0.01, 0.011, 0.012])
+    s = 2 * np.pi * f * (-d + 1j * np.sqrt(1 - d**2))
+    stab = Stabilisation(orders=tuple(range(2, 14, 2)), order=order, frequency_hz=f,
+                         damping=d, pole=s, stability=np.array(["stable"] * 6),
+                         mode=np.array([1, 1, 1, 2, 2, 2]), min_stable=3)
+    local = np.zeros(6, int)
+    _, one = modes_of(stab, local, None)  # one order for all: a mode without a pole there
+    assert (one["index"] < 0).sum() == 1
+    picks = mode_picks(stab, local)
+    assert picks["order"].tolist() == [2, 10]  # the median dampings 0.02 and 0.011
+    np.testing.assert_array_equal(picks["pole"], s[[0, 4]])
+    assert picks["orders"] == [(2, 4, 6), (8, 10, 12)]
