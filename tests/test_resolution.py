@@ -162,7 +162,8 @@ def test_identify_bootstrap_counts_a_replicate_pole_outside_the_gate_as_missed(m
     reps = np.array([[_pole(1.01), _pole(1.19)], [_pole(1.0), _pole(6.0)],
                      [_pole(1.02), _pole(1.08)], [_pole(0.99), _pole(1.21)]])
     z = np.exp(np.concatenate([reps, reps.conj()], axis=1) * 0.2)
-    monkeypatch.setattr(boot, "batch_poles", lambda y, *a, **k: z[:len(y)])
+    monkeypatch.setattr(boot, "batch_poles_at",
+                        lambda y, columns, orders, *a, **k: {n: z[:len(y)] for n in orders})
     out = boot.bootstrap(np.zeros((50, 1)), np.ones(1), modes, dt=0.2, columns=20, order=4,
                           method="era", detrend="none", replicates=4, seed=1)
     np.testing.assert_array_equal(np.isnan(out), [[0, 0], [0, 1], [0, 1], [0, 0]])
