@@ -119,3 +119,30 @@ def test_every_physical_mode_has_its_own_order_where_no_order_holds_them_all():
     assert picks["order"].tolist() == [2, 10]  # the median dampings 0.02 and 0.011
     np.testing.assert_array_equal(picks["pole"], s[[0, 4]])
     assert picks["orders"] == [(2, 4, 6), (8, 10, 12)]
+
+
+def test_a_bootstrap_record_takes_each_mode_as_its_median_pole_over_the_modes_orders():
+    from bench.identification.bootstrap import _paired
+
+    def pole(f, d):
+        w = 2 * np.pi * f
+        return complex(-d * w, w * np.sqrt(1 - d * d))
+
+    dt = 0.01
+    modes = np.array([pole(1.0, 0.02), pole(3.0, 0.01)])
+    # two records; at order 4 only mode 1 is in its cluster, at 6 and 8 both
+    at = {4: [[pole(1.0, 0.05)], [pole(1.0, 0.021)]],
+          6: [[pole(1.0, 0.02), pole(3.0, 0.012)], [pole(1.0, 0.019), pole(3.0, 0.011)]],
+          8: [[pole(1.0, 0.03), pole(3.0, 0.01)], [pole(1.6, 0.02), pole(3.0, 0.013)]]}
+    z_at = {n: np.exp(np.concatenate([np.array(v), np.array(v).conj()], axis=1) * dt)
+            for n, v in at.items()}
+    out = _paired(z_at, modes, [(4, 6, 8), (6, 8)], dt)
+    # record 0: mode 1 over 0.05, 0.02, 0.03 -> 0.03; mode 2 over 0.012, 0.01 -> 0.01 (lower)
+    # record 1: 1.6 Hz lies outside mode 1's gate (0.5 Hz: half its frequency): 0.021, 0.019 ->
+    # 0.019; mode 2: 0.011, 0.013 -> 0.011
+    d = -out.real / np.abs(out)
+    np.testing.assert_allclose(d, [[0.03, 0.01], [0.019, 0.011]], rtol=1e-9)
+    # batched equals one record at a time
+    for k in range(2):
+        one = _paired({n: z[k:k + 1] for n, z in z_at.items()}, modes, [(4, 6, 8), (6, 8)], dt)
+        np.testing.assert_array_equal(one[0], out[k])
