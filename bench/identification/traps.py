@@ -241,17 +241,18 @@ def trap_notes(y: np.ndarray, dt: float, settings, poles: np.ndarray, shapes: np
                      f"{QUIET_ONSET:g} of its peak, RMS at most {QUIET_RMS:g} of it) before the "
                      f"response begins near sample {begin} (t = {begin * dt:.6g} s from the first "
                      "sample): a pre-trigger segment holds no mode and hides the start of the "
-                     f"decay; cut it (--start {begin}, or y[{begin}:] in Python) and identify "
-                     "again")
+                     f"decay; cut it (--start {begin}, counted from the first sample identified: "
+                     f"add any --start given; y[{begin}:] in Python) and identify again")
     ft = feed_through(y, z_model) if len(z_model) else None
     if ft is not None:
         o = ft["channel"]
         where = f" of channel {o + 1}" if channels > 1 else ""
         notes.append(f"sample 0{where} lies {ft['sigmas'][o]:.3g} standard errors off the fit of "
-                     "the modes to the rest of the record: the direct (feed-through) term D of a "
-                     "discrete impulse response (acceleration output, or a filter's direct "
-                     "path), which no mode describes and which biases the fit; drop it "
-                     "(--start 1, or y[1:] in Python)")
+                     "the modes to the rest of the record: likely the direct (feed-through) term "
+                     "D of a discrete impulse response (acceleration output, or a filter's direct "
+                     "path), or an excitation still acting (the end of an impact), which no mode "
+                     "describes and which biases the fit; drop it (--start 1, or one more than "
+                     "the --start given; y[1:] in Python)")
     for i, j, k, ratio, decay in harmonic_pairs(poles):
         f_i, f_j = abs(poles[i]) / (2 * np.pi), abs(poles[j]) / (2 * np.pi)
         notes.append(f"mode {j + 1} ({f_j:.5g} Hz) is {ratio:.4f} times mode {i + 1} "
