@@ -16,8 +16,9 @@ import numpy as np
 
 from ..rules import MAX_COLUMNS
 from .bootstrap import record_uncertainty
-from .realization import poles_by_method
+from .realization import JOINT_METHODS, poles_by_method
 from .records import apply_detrend, mean_std
+from .reporting import mode_picks, model_poles
 from .shapes import fit_order, mac, mode_energy, mpc, normalised_shape
 from .stabilisation import (
     MIN_ENERGY,
@@ -31,6 +32,7 @@ from .stabilisation import (
     drop_modes,
     modes_of,
 )
+from .traps import trap_notes
 
 # ------------------------------------------------------------------ one record, end to end
 
@@ -42,6 +44,9 @@ DEFAULT_COLUMNS_MIN, DEFAULT_COLUMNS_PER_ORDER = 800, 20
 #: Without detrending, a mean above this fraction of the standard deviation is warned about (a
 #: free decay's own mean is a few per cent of it).
 OFFSET_RATIO = 0.25
+#: ... and only where the fitted modes leave at least this fraction of the standard deviation
+#: of the mean unexplained (the mean of a slow mode's decay is its own, and the fit holds it).
+UNEXPLAINED_RATIO = 0.1
 
 
 #: The data pass untouched inside this peak range, else they are scaled by a power of 2.
@@ -111,6 +116,7 @@ class RecordResult:
     cluster: dict | None = None
     uncertainty: dict | None = None
     warnings: tuple[str, ...] = ()
+    mode_order: np.ndarray | None = None  # per mode, the order its pole is taken at
 
 
 def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None) -> RecordResult:
@@ -138,14 +144,15 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
                      f"floor: the data hold at most {rank} pole(s) (a constant, an impulse or "
                      f"too few modes), so orders above {rank} are cut to {rank}")
 
-    stab = stats = None
+    stab = stats = picks = None
     if settings.orders:
         stab, local = diagram(at, settings, dt, p, progress)
         # the physical modes are the diagram's, whatever order they are reported at: each is
         # weighed at the diagram's own order, or the order nearest it that holds a pole of it
+        fits: dict = {}  # each order's fit, once
         while True:  # drop the modes that do not stand out of the noise, then re-pick
             own, stats = modes_of(stab, local, None)
-            weak = cluster_energy(y, at, stab, local, own, dt) < MIN_ENERGY
+            weak = cluster_energy(y, at, stab, local, own, dt, fits) < MIN_ENERGY
             if not weak.any():
                 break
             stab = drop_modes(stab, np.flatnonzero(weak) + 1)
@@ -153,7 +160,13 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
         order = own if settings.order is None else settings.order
         if order != own:
             stats = modes_of(stab, local, order)[1]
-        fit = fit_order(y, at(order), dt)
+        if settings.order is None:  # each mode from its own cluster (bench.identification.reporting)
+            picks = mode_picks(stab, local)
+            own_held = modes_of(stab, local, own)[1]["index"]
+            fit = fit_order(y, model_poles(picks["pole"], at(own), own_held, dt), dt)
+            stats["index"] = np.arange(len(picks["pole"]))
+        else:
+            fit = fits.get(order) or fit_order(y, at(order), dt)
         notes += absent_notes(stats, order, own, held_own)
     else:
         order = settings.order
@@ -178,11 +191,17 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
     energy[ok] = mode_energy(poles[ok], resid[ok], sigma, dt, n_samp)
     if settings.detrend == "none" and peak > 0 and (stab is None or settings.order is not None):
         # (a diagram's own choice of order already has room for an offset's pole)
-        notes += offset_notes(fit["z"], raw_mean, raw_std, n_samp)
+        notes += offset_notes(fit["z"], raw_mean, raw_std, n_samp,
+                              np.mean(y - fit["fitted"], axis=0) * unit)
+    mode_order = np.full(m_count, order) if picks is None else picks["order"]
+    if peak > 0 and m_count:
+        notes += trap_notes(y, dt, settings, poles, shapes, mpc(shapes), fit["z"], mode_order,
+                            resid, sigma)
     unc = None
     if settings.uncertainty and ok.any():
-        unc = record_uncertainty(fit["fitted"], sigma, poles, resid, dt, settings, len(fit["z"]),
-                           notes, progress, y - fit["fitted"])
+        unc = record_uncertainty(fit["fitted"], sigma, poles, resid, dt, settings,
+                           len(fit["z"]) if picks is None else order, notes, progress, y - fit["fitted"],
+                           _bootstrap_orders(picks, settings.method))
     if stats is not None:
         stats = {k: v for k, v in stats.items() if k != "index"}
     with np.errstate(over="ignore"):  # a residue beyond double precision in y's units is inf
@@ -193,11 +212,31 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
         mpc=mpc(shapes) if m_count else np.empty(0),
         mac=mac(shapes) if m_count else np.empty((0, 0)), energy=energy,
         singular_values=sv, rank=rank, noise_sigma=sigma,
-        stabilisation=stab, cluster=stats, uncertainty=unc, warnings=tuple(notes))
+        stabilisation=stab, cluster=stats, uncertainty=unc, warnings=tuple(notes),
+        mode_order=mode_order)
 
 
-def offset_notes(z, mean, std, n_samp) -> list[str]:
-    """Warnings about a constant offset or a slow drift left in the record."""
+def _bootstrap_orders(picks, method: str):
+    """The orders each mode's bootstrap estimate is the median over (None: the one order).
+
+    Its cluster's orders for ERA and MSTD (every order from one decomposition); for the
+    one-channel estimators, where each order costs a full SVD of every record, the mode's own.
+    """
+    if picks is None:
+        return None
+    if method in JOINT_METHODS:
+        return picks["orders"]
+    return [(int(n),) for n in picks["order"]]
+
+
+def offset_notes(z, mean, std, n_samp, unexplained=None) -> list[str]:
+    """Warnings about a constant offset or a slow drift left in the record.
+
+    ``unexplained`` is the mean of the residual of the fit (per channel): a mean large against
+    the signal is warned about only where the fitted modes leave a good part of it
+    (:data:`UNEXPLAINED_RATIO` of the standard deviation); a free decay of a slow mode has a
+    large mean of its own, which detrending would remove and cost the mode.
+    """
     out = []
     slow = z[(z.imag == 0) & (z.real > 0)]
     slow = slow[np.abs(np.log(slow)) * n_samp < 1.0]
@@ -207,9 +246,15 @@ def offset_notes(z, mean, std, n_samp) -> list[str]:
                    "the order by 2 to keep it in the model (a stabilisation diagram does), or "
                    "detrend (mean or linear) to remove it first")
     big = np.abs(mean) > OFFSET_RATIO * std
+    if unexplained is not None:
+        big &= np.abs(unexplained) > UNEXPLAINED_RATIO * std
     if big.any() and not len(slow):
         o = int(np.argmax(big))
         out.append(f"channel {o + 1}: the mean ({mean[o]:.4g}) is large against the signal "
-                   f"(standard deviation {std[o]:.4g}); if it is an offset, detrending (mean) "
-                   "removes it")
+                   f"(standard deviation {std[o]:.4g}) and the modes found leave "
+                   f"{unexplained[o] if unexplained is not None else mean[o]:.4g} of it "
+                   "unexplained: an offset the order has no room for; raise the order by 2 "
+                   "(the offset then takes a real pole; a stabilisation diagram does it by "
+                   "itself), or detrend (mean) if it is a sensor's offset (detrending also "
+                   "removes a decay's own mean, which costs a slow mode)")
     return out
