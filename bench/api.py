@@ -347,8 +347,11 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
              confidence: float = 0.95, detrend: str = "none",
              channel_names: Sequence[str] | None = None,
              progress: Callable[[str, int, int], None] | None = None,
-             noise: str = "ar") -> Identification:
-    """Identify modal parameters of sampled impulse or free-decay responses.
+             noise: str = "ar", excitation: str = "impulse",
+             references: Sequence[int | str] | None = None, lags: int | None = None,
+             inputs: Sequence[int | str] | int | str | None = None, markov: str = "okid",
+             observer: int | None = None) -> Identification:
+    """Identify modal parameters of sampled impulse, free-decay, ambient or forced responses.
 
     Each record (every 1-D slice along ``axis``, or with ``channel_axis`` every slice along both
     axes) is identified on its own; several channels of one record are identified jointly as a
@@ -423,6 +426,38 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
         level, as before this option. Each record's model and the Ljung–Box whiteness test of
         its residual are in ``records[k].uncertainty["noise"]``
         (:func:`bench.identification.residual_noise`).
+    excitation : {"impulse", "ambient"}
+        ``"impulse"`` (default): free decays or impulse responses, as above. ``"ambient"``: the
+        stationary response to unmeasured broadband forces (operational modal analysis),
+        identified from its correlation functions with the ``references``
+        (:mod:`bench.identification.operational`): ``method`` ``"mstd"`` / ``"next-mstd"`` or
+        ``"era"`` / ``"next-era"`` (NExT), ``"ssi-cov"`` or ``"ssi-dat"``; each channel's mean
+        (or, with ``detrend="linear"``, its line) is removed first. ``columns`` is then the
+        block columns ``c`` of the correlation Hankel matrix, by default
+        ``min(100, max(20, N // 50))`` raised to what the largest order needs; with
+        ``uncertainty`` the bootstrap simulates the identified stochastic model (white modal
+        forces and measurement noise at the identified levels) and the bound is the exact
+        stationary one (:func:`bench.crb_ambient.ambient_crb`).
+    references : sequence of int or str, optional
+        Ambient records: the reference channels (0-based indices or names of
+        ``channel_names``), distinct; default every channel.
+    lags : int, optional
+        Ambient records: the correlation lags ``L`` (default ``2 c + 1``: the Hankel matrix
+        square). With ``inputs``: the Markov parameters ``K`` estimated (``h_0 .. h_{K-1}``;
+        default ``min(N // 2, 2 c + 2)``, ``c = min(400, max(50, N // 10))``), of which
+        ``h_1 ..`` are identified (``h_0`` is the feed-through).
+    inputs : int, str or sequence of them, optional
+        Measured input channels (0-based indices or names): an impact hammer's force, a
+        shaker's or a base's motion. The other channels are the outputs; the Markov parameters
+        of the inputs to the outputs (``markov``) are identified by ``method`` (``"era"`` or
+        ``"mstd"``), several inputs by the block form. Not with ``excitation="ambient"``.
+    markov : {"okid", "fir"}
+        With ``inputs``: OKID (Juang et al. 1993; any initial state, the first ``observer``
+        samples only condition the observer) or least squares on the finite impulse response
+        (the record starting from rest, the response dying out within ``lags`` samples)
+        (:mod:`bench.kernels.markov`).
+    observer : int, optional
+        OKID's observer lags ``l`` (default ``max(10, 2 ceil(n / p) + 2)``, ``p`` outputs).
 
     Returns
     -------
@@ -471,11 +506,15 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
     >>> bool(r.uncertainty["damping_ci_low"][0] < 0.02 < r.uncertainty["damping_ci_high"][0])
     True
     """
-    from threadpoolctl import threadpool_limits
-
+    from .identification.operational import AMBIENT_METHODS
     from .methods import BUILTIN
 
-    if not isinstance(method, str) or method not in BUILTIN:
+    if excitation == "ambient" and isinstance(method, str) and method in AMBIENT_METHODS:
+        pass  # checked with the other ambient arguments
+    elif isinstance(method, str) and method in AMBIENT_METHODS and method not in BUILTIN:
+        raise ParameterError(f"method={_shown(method)}: takes ambient records; pass "
+                             "excitation='ambient'", name="method", value=method)
+    elif not isinstance(method, str) or method not in BUILTIN:
         raise ParameterError(f"method={_shown(method)}: must be one of {', '.join(BUILTIN)}",
                              name="method", value=method)
     dt = check_dt(dt)
@@ -521,11 +560,25 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
     batch, (n_samp, p) = arr.shape[:-2], arr.shape[-2:]
     if p == 0 or n_samp == 0 or 0 in batch:
         raise ParameterError(f"y has shape {np.shape(y)}: no samples, channels or records", name="y", value=y)
-    if p > 1 and method not in _engine.JOINT_METHODS:
+    if p > 1 and method not in _engine.JOINT_METHODS and excitation == "impulse":
         raise ParameterError(f"method={method!r} takes one channel; several channels are "
                          f"identified jointly by {' or '.join(_engine.JOINT_METHODS)}",
                              name="method", value=method)
     names = _names(channel_names, p)
+    if excitation != "impulse" or inputs is not None or references is not None \
+            or lags is not None or observer is not None or markov != "okid":
+        from .identification.operational import run_settings
+
+        settings, names = run_settings(
+            n_samp=n_samp, p=p, names=names, top=top, method=method, columns=columns,
+            order=order, orders=orders, tol_frequency=tol_frequency, tol_damping=tol_damping,
+            min_mac=min_mac, min_stable=min_stable, uncertainty=uncertainty, seed=seed,
+            confidence=confidence, detrend=detrend, noise=noise, excitation=excitation,
+            references=references, lags=lags, inputs=inputs, markov=markov, observer=observer)
+        if uncertainty:
+            _check_bootstrap(uncertainty, n_samp, p, settings.columns)
+        return _run(arr.reshape(-1, n_samp, p), dt, settings, progress, batch, names,
+                    uncertainty)
     columns = _columns_for(n_samp, p, top, method, columns)
     if method not in _engine.JOINT_METHODS and (n_samp - columns) * (columns + 1) > 2**25:
         raise ParameterError(f"method={method!r} takes a full SVD of the {n_samp - columns} x "
@@ -538,22 +591,32 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
         tol_frequency=tol_frequency, tol_damping=tol_damping, min_mac=min_mac,
         min_stable=min_stable, uncertainty=uncertainty, seed=seed, confidence=confidence,
         detrend=detrend, noise=noise)
-    flat = arr.reshape(-1, n_samp, p)
+    return _run(arr.reshape(-1, n_samp, p), dt, settings, progress, batch, names, uncertainty)
+
+
+def _run(flat, dt, settings, progress, batch, names, uncertainty) -> Identification:
+    """Identify each record of ``flat`` (B, N, p) with one BLAS thread, warning as it goes."""
+    from threadpoolctl import threadpool_limits
+
+    from .identification.operational import identify_ambient, identify_forced
+
     records = []
     # one BLAS thread, as the command and the benchmark's workers: the work is many small
     # products and decompositions, which threads slow down; the caller's limits come back
-    if uncertainty:
+    if uncertainty or settings.excitation == "ambient" or settings.inputs:
         # scipy's own BLAS is loaded with scipy.linalg, which the bootstrap's statistics and AR
-        # noise import: loaded inside the limit, the limit would not reach it
+        # noise import (and the ambient and forced paths): loaded inside the limit, the limit
+        # would not reach it
         import scipy.linalg  # noqa: F401
-
+    one = identify_ambient if settings.excitation == "ambient" else \
+        identify_forced if settings.inputs else _engine.identify_record
     with threadpool_limits(limits=1):
         for k in range(len(flat)):
-            rec = _engine.identify_record(flat[k], dt, settings, progress)
+            rec = one(flat[k], dt, settings, progress)
             for note in rec.warnings:
-                warnings.warn(IdentifyWarning(note, k if batch else None), stacklevel=2)
+                warnings.warn(IdentifyWarning(note, k if batch else None), stacklevel=3)
             records.append(rec)
-    return _collect(records, batch, names, columns, settings)
+    return _collect(records, batch, names, settings.columns, settings)
 
 
 def _axis(name: str, value, ndim: int) -> int:

@@ -809,7 +809,9 @@ def plot_stabilisation(panels: list, count: int = SV_SHOWN) -> Figure:
     """Stabilisation diagrams: every pole's frequency against its order, by stability class.
 
     Beside each diagram are the leading singular values on the same vertical scale (index k
-    against order k: order n uses the first n).
+    against order k: order n uses the first n). Behind the diagram of an ambient record is the
+    first singular value of its output spectral density matrix (right-hand log scale), whose
+    peaks the stable columns of poles should stand on.
 
     Parameters
     ----------
@@ -848,6 +850,15 @@ def plot_stabilisation(panels: list, count: int = SV_SHOWN) -> Figure:
                     transform=ax.transAxes, ha="right", va="bottom", fontsize=7,
                     bbox={"facecolor": "white", "edgecolor": "0.7", "alpha": 0.9})
         ax.axhline(rec.order, color="black", linestyle="--", linewidth=0.7)
+        spec = getattr(rec, "spectrum", None)
+        if spec is not None:  # an ambient record: its spectrum behind the poles
+            psd = ax.twinx()
+            psd.semilogy(spec["frequency_hz"], spec["first"], color="tab:green", linewidth=0.9,
+                         alpha=0.7)
+            psd.set_ylabel("first singular value of the PSD matrix\n(units of y squared per Hz)",
+                           fontsize=8, color="tab:green")
+            ax.set_zorder(psd.get_zorder() + 1)
+            ax.patch.set_visible(False)
         ax.set_xlim(0.0, 0.5 / rec.dt)
         ax.set_xlabel("frequency (Hz)")
         ax.set_ylabel("model order")
@@ -869,6 +880,9 @@ def plot_stabilisation(panels: list, count: int = SV_SHOWN) -> Figure:
                           label="stable, in a physical mode (dotted: its mean frequency)"))
     handles.append(Line2D([], [], linestyle="--", color="black", linewidth=0.7,
                           label="order the modes are reported from"))
+    if any(getattr(rec, "spectrum", None) is not None for _, rec in panels):
+        handles.append(Line2D([], [], color="tab:green", linewidth=0.9,
+                              label="first singular value of the output PSD matrix (Welch)"))
     fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8, frameon=False)
     return fig
 

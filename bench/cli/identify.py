@@ -13,7 +13,7 @@ from typing import Annotated
 import typer
 
 from ..errors import UserError
-from ..methods import BUILTIN, BUILTIN_MIMO
+from ..methods import AMBIENT, BUILTIN, BUILTIN_MIMO, EXCITATIONS
 from .base import choices, command, warn
 from .progress import IdentifyProgress
 
@@ -47,17 +47,25 @@ def _identify_orders(text: str | None) -> tuple[int, ...] | None:
 
 #: ``bench.identify``'s arguments that are ``identify``'s options of the same name.
 _IDENTIFY_OPTIONS = ("order", "orders", "columns", "tol_frequency", "tol_damping", "min_mac",
-                     "min_stable", "uncertainty", "confidence")
+                     "min_stable", "uncertainty", "confidence", "lags", "observer", "markov",
+                     "excitation")
+#: ``bench.identify``'s arguments the command names otherwise, as the user typed them.
+_IDENTIFY_RENAMED = {"inputs": "--input", "references": "--references"}
 
 
-def _identify_message(exc: ValueError, data=None) -> str:
+def _identify_message(exc: ValueError, data=None, typed: dict | None = None) -> str:
     """A :func:`bench.identify` refusal in the command's words: ``--order 3``, not ``order=3``.
 
-    Its refusals of ``y`` are about the record file.
+    Its refusals of ``y`` are about the record file; ``typed`` holds the text of the options
+    given as channel lists (``--input``, ``--references``), shown as typed.
     """
     name, shown = getattr(exc, "name", None), getattr(exc, "shown", None)
     if name in _IDENTIFY_OPTIONS and shown is not None:
         return f"--{name.replace('_', '-')} {shown}: {exc.reason}"
+    if name in _IDENTIFY_RENAMED and getattr(exc, "reason", None) is not None:
+        text = (typed or {}).get(name)
+        return f"{_IDENTIFY_RENAMED[name]} {text!r}: {exc.reason}" if text is not None else \
+            f"{_IDENTIFY_RENAMED[name]}: {exc.reason}"
     if data is not None and name == "y" and shown is None:
         return f"{data}: {exc.reason}"
     return str(exc)
@@ -89,7 +97,27 @@ def _identify_plot_path(plot: str | None) -> Path | None:
 _TimeUnit = choices("TimeUnit", ("s", "ms", "us"))
 _Detrend = choices("Detrend", ("none", "mean", "linear"))
 _IdentifyFormat = choices("IdentifyFormat", ("table", "csv", "json"))
-_IdentifyMethod = choices("IdentifyMethod", BUILTIN)
+_IdentifyMethod = choices("IdentifyMethod", (*BUILTIN, *AMBIENT))
+_Excitation = choices("Excitation", EXCITATIONS)
+_Markov = choices("Markov", ("okid", "fir"))
+
+
+def _channel_list(option: str, text: str | None, names) -> list[str] | None:
+    """``--input`` / ``--references``: channel names or 1-based numbers, comma-separated."""
+    if text is None:
+        return None
+    out = []
+    for token in (t.strip() for t in text.split(",")):
+        if token in names:
+            out.append(token)
+        elif token.isdigit() and 1 <= int(token) <= len(names):
+            out.append(names[int(token) - 1])
+        else:
+            what = f"channel number {token} is not in 1 .. {len(names)}" if token.isdigit() \
+                else f"no channel is named {token!r}"
+            raise UserError(f"{option} {text!r}: {what} (the channels: {', '.join(names)}; "
+                            "a name or a 1-based number among them)")
+    return out
 _NoiseModel = choices("NoiseModel", ("ar", "white"))
 
 
@@ -190,14 +218,41 @@ def identify(
         "singular values (with --orders), else the singular values.", show_default=False)
     ] = None,
     show: Annotated[int, typer.Option(metavar="N", min=0, help="Leading singular values printed.")] = 10,
+    excitation: Annotated[_Excitation, typer.Option(
+        metavar="impulse|ambient",
+        help="impulse: a free decay or impulse response (with --input, a forced one); ambient: "
+        "the response to unmeasured broadband forces, identified from its correlation "
+        "functions (NExT with --method mstd or era, or ssi-cov, ssi-dat).")] = "impulse",
+    references: Annotated[str | None, typer.Option(
+        metavar="A,B",
+        help="Ambient: reference channels of the correlations (names or 1-based numbers among "
+        "the channels; default all).", show_default=False)] = None,
+    lags: Annotated[int | None, typer.Option(
+        metavar="L",
+        help="Ambient: correlation lags (default 2 x columns + 1; columns default min(100, "
+        "max(20, N // 50))). With --input: Markov parameters estimated (default min(N // 2, "
+        "2c + 2), c = min(400, max(50, N // 10))).", show_default=False)] = None,
+    input_: Annotated[list[str] | None, typer.Option(
+        "--input", metavar="NAME",
+        help="A measured input channel (force, base motion): name or 1-based number; repeat "
+        "or comma-separate for several. The others are the outputs.", show_default=False)
+    ] = None,
+    markov: Annotated[_Markov, typer.Option(
+        metavar="okid|fir",
+        help="With --input: Markov parameters by OKID (any initial state) or least squares on "
+        "the finite impulse response (from rest).")] = "okid",
+    observer: Annotated[int | None, typer.Option(
+        metavar="L", help="With --input and OKID: observer lags (default max(10, 2 ceil(n / p) "
+        "+ 2)).", show_default=False)] = None,
 ) -> None:
-    """Identify the modes of a measured free-decay or impulse response.
+    """Identify the modes of a measured free decay, impulse, ambient or forced response.
 
     Several channels (one column per sensor) are identified jointly by default: shared poles,
     a complex mode shape per mode (with its MPC) and the MAC between the modes. Prints
     frequency (Hz), damping ratio and energy (noise variances) of each mode, in ascending
     frequency, and the leading singular values of the Hankel matrix: a clear drop after the
-    order-th supports the order.
+    order-th supports the order. Ambient records (--excitation ambient) are identified from
+    their correlation functions, forced ones (--input) from their Markov parameters.
     """
     import warnings
 
@@ -220,7 +275,15 @@ def identify(
     finally:
         progress.close()
     names = rec.channels
-    if len(names) > 1 and not per_channel and method not in BUILTIN_MIMO:
+    excitation = _Excitation(excitation).value
+    typed = {"inputs": ",".join(input_) if input_ else None, "references": references}
+    inputs = _channel_list("--input", typed["inputs"], names)
+    refs = _channel_list("--references", references, names)
+    if per_channel and (inputs or refs):
+        raise UserError(f"--per-channel: a record with {'--input' if inputs else '--references'}"
+                        " is identified jointly over its channels")
+    if len(names) > 1 and not per_channel and method not in BUILTIN_MIMO \
+            and excitation == "impulse":
         raise UserError(f"--method {method}: takes one channel; the {len(names)} channels are "
                         f"identified jointly by {' or '.join(BUILTIN_MIMO)}, or pass "
                         "--per-channel")
@@ -228,6 +291,14 @@ def identify(
                "tol_frequency": tol_frequency, "tol_damping": tol_damping, "min_mac": min_mac,
                "min_stable": min_stable, "uncertainty": uncertainty, "seed": seed,
                "confidence": confidence, "detrend": detrend.value, "noise": noise.value}
+    # the new options go to bench.identify only when given, so that an impulse record's
+    # identification is the call it always was
+    markov = _Markov(markov).value
+    for key, value, default in (("excitation", excitation, "impulse"), ("references", refs, None),
+                                ("lags", lags, None), ("inputs", inputs, None),
+                                ("markov", markov, "okid"), ("observer", observer, None)):
+        if value != default:
+            options[key] = value
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", IdentifyWarning)
@@ -236,7 +307,7 @@ def identify(
                                channel_names=None if per_channel else names,
                                progress=progress, **options)
     except ValueError as exc:
-        raise UserError(_identify_message(exc, data)) from None
+        raise UserError(_identify_message(exc, data, typed)) from None
     finally:
         progress.close()
     for w in caught:

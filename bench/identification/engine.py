@@ -77,6 +77,15 @@ class Settings:
     confidence: float = 0.95
     detrend: str = "none"
     noise: str = "ar"  # the bootstrap's and the bound's noise model: see residual_noise
+    # ambient and forced records (bench.identification.operational): the record family, the
+    # reference channels, the lag count (correlations) or Markov parameter count, the input
+    # channels, how the Markov parameters are estimated and OKID's observer lags
+    excitation: str = "impulse"
+    references: tuple[int, ...] | None = None
+    lags: int | None = None
+    inputs: tuple[int, ...] = ()
+    markov: str = "okid"
+    observer: int | None = None
 
 
 @dataclass(frozen=True)
@@ -111,12 +120,22 @@ class RecordResult:
     cluster: dict | None = None
     uncertainty: dict | None = None
     warnings: tuple[str, ...] = ()
+    #: ambient records: ``frequency_hz`` and ``first`` singular value of the output spectral
+    #: density matrix (drawn beside the diagram), and the identified stochastic model
+    spectrum: dict | None = None
+    #: ambient and forced records: how the impulse-like sequence was made (references, lags,
+    #: inputs, Markov estimator, feed-through)
+    sequence: dict | None = None
 
 
-def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None) -> RecordResult:
+def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None, *,
+                    realise=None, derived: bool = False) -> RecordResult:
     """Identify one record (shape (N, p), finite, real), as the module docstring describes.
 
     ``progress(stage, done, total)`` is called during long stages (the bootstrap).
+    ``realise(y, settings)`` replaces :func:`poles_by_method` (the SSI estimators of ambient
+    records); ``derived`` marks ``y`` as a sequence made from the record (correlation
+    functions, Markov parameters), where an offset or a flat envelope means nothing.
     """
     y = np.asarray(y, float)
     n_samp, p = y.shape
@@ -132,7 +151,7 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
     top = max(settings.orders) if settings.orders else settings.order
     if peak == 0:
         notes.append("the record is zero everywhere: no mode")
-    at, sv, rank = poles_by_method(y, settings)
+    at, sv, rank = (realise or poles_by_method)(y, settings)
     if rank is not None and rank < top and peak > 0:
         notes.append(f"only {rank} singular value(s) of the Hankel matrix lie above its rounding "
                      f"floor: the data hold at most {rank} pole(s) (a constant, an impulse or "
@@ -176,9 +195,14 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
     energy = np.full(m_count, np.nan)
     ok = np.isfinite(poles)
     energy[ok] = mode_energy(poles[ok], resid[ok], sigma, dt, n_samp)
-    if settings.detrend == "none" and peak > 0 and (stab is None or settings.order is not None):
+    if settings.detrend == "none" and peak > 0 and not derived and (
+            stab is None or settings.order is not None):
         # (a diagram's own choice of order already has room for an offset's pole)
         notes += offset_notes(fit["z"], raw_mean, raw_std, n_samp)
+    if not derived and peak > 0:
+        from .operational import stationary_notes
+
+        notes += stationary_notes(y, damp, freq, dt)
     unc = None
     if settings.uncertainty and ok.any():
         unc = record_uncertainty(fit["fitted"], sigma, poles, resid, dt, settings, len(fit["z"]),

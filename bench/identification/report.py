@@ -26,7 +26,8 @@ def channel_names(result, record=None, per_channel: bool = False) -> list[str]:
 
     ``per_channel``: each record of the batch was one channel of ``record``, identified alone.
     """
-    if record is not None:
+    settings = getattr(result, "settings", None)
+    if record is not None and not (settings is not None and settings.inputs):
         return list(record.channels)
     if per_channel:
         return [f"ch{k + 1}" for k in range(len(result.records))]
@@ -79,7 +80,16 @@ def to_dict(result, record=None, *, file=None, per_channel: bool = False) -> dic
                            "stability": str(c), "mode": int(md)}
                           for o, f, d, c, md in zip(st.order, st.frequency_hz, st.damping,
                                                     st.stability, st.mode, strict=True)]}
-        if r.uncertainty is not None:
+        if r.uncertainty is not None and r.uncertainty["noise"]["model"] == "ambient":
+            nz = r.uncertainty["noise"]
+            out["bootstrap"] = {"replicates": r.uncertainty["replicates"],
+                                "seed": r.uncertainty["seed"],
+                                "confidence": r.uncertainty["confidence"],
+                                "model": "ambient",
+                                "modal_force_intensity": nz["intensity"],
+                                "noise_var": {c: _f(v) for c, v in
+                                              zip(chans, nz["noise_var"], strict=True)}}
+        elif r.uncertainty is not None:
             nz = r.uncertainty["noise"]
             out["bootstrap"] = {"replicates": r.uncertainty["replicates"],
                                 "seed": r.uncertainty["seed"],
@@ -104,7 +114,18 @@ def to_dict(result, record=None, *, file=None, per_channel: bool = False) -> dic
                 "notes": list(record.notes)}
     else:
         head = {"samples": int(result.records[0].samples), "dt": result.records[0].dt}
-    return {**head, "channels": list(names), "method": settings.method,
+    extra = {}
+    if settings.excitation != "impulse" or settings.inputs:
+        seq = result.records[0].sequence
+        extra = {"excitation": settings.excitation}
+        if settings.inputs:
+            extra["sequence"] = {k: v for k, v in seq.items() if k != "feedthrough"}
+            extra["sequence"]["inputs"] = [record.channels[k] if record is not None else k
+                                           for k in settings.inputs]
+        else:
+            extra["sequence"] = dict(seq)
+            extra["sequence"]["references"] = [names[k] for k in seq["references"]]
+    return {**head, "channels": list(names), "method": settings.method, **extra,
             "identification": "per-channel" if per_channel else "joint",
             "columns": int(result.columns), "detrend": settings.detrend, "records": records}
 
@@ -172,8 +193,21 @@ def to_text(result, record=None, *, file=None, per_channel: bool = False, show: 
         echo(f"{n} samples x {len(names)} channel(s) ({', '.join(names)}), dt = {first.dt:g} s")
     how = "per channel" if per_channel else (
         f"jointly ({len(names)} channels, shared poles)" if len(names) > 1 else "")
-    echo(f"{first.method.upper()} {how}, columns {result.columns} "
-         f"(H {n - result.columns} x {result.columns + 1} per channel)".replace("  ", " "))
+    seq = first.sequence
+    if seq is not None and seq["kind"] == "correlations":
+        refs = [names[k] for k in seq["references"]]
+        echo(f"{first.method.upper()} on the correlation functions (lags 1..{seq['lags']}) "
+             f"with reference(s) {', '.join(refs)}, columns {result.columns}")
+    elif seq is not None:
+        ins = [record.channels[k] if record is not None else f"input {k + 1}"
+               for k in seq["inputs"]]
+        obs = f", observer lags {seq['observer']}" if seq["observer"] else ""
+        echo(f"{first.method.upper()} on {seq['count']} Markov parameters "
+             f"({seq['markov'].upper()}{obs}) from input(s) {', '.join(ins)}, columns "
+             f"{result.columns}")
+    else:
+        echo(f"{first.method.upper()} {how}, columns {result.columns} "
+             f"(H {n - result.columns} x {result.columns + 1} per channel)".replace("  ", " "))
     for k, r in enumerate(result.records):
         chans = [names[k]] if per_channel else list(names)
         if per_channel:
@@ -211,11 +245,18 @@ def to_text(result, record=None, *, file=None, per_channel: bool = False, show: 
             u = r.uncertainty
             pct = f"{100 * u['confidence']:g} %"
             nz = u["noise"]
-            colour = "white noise" if nz["model"] == "white" else "noise " + ", ".join(
-                f"AR({q})" if q else "white" for q in nz["order"]) + " (fitted to the residual)"
-            echo(f"uncertainty: parametric bootstrap, {u['replicates']} records (seed "
-                 f"{u['seed']}), {colour}, {pct} intervals; CRB = sqrt(Cramér-Rao bound) "
-                 "at the identified modes under the same noise")
+            if nz["model"] == "ambient":
+                echo(f"uncertainty: parametric bootstrap of the identified stochastic model "
+                     f"(white modal forces and measurement noise at the identified levels), "
+                     f"{u['replicates']} records (seed {u['seed']}), {pct} intervals; CRB = "
+                     "sqrt(exact stationary Cramér-Rao bound) of that model")
+            else:
+                colour = "white noise" if nz["model"] == "white" else "noise " + ", ".join(
+                    f"AR({q})" if q else "white" for q in nz["order"]) + \
+                    " (fitted to the residual)"
+                echo(f"uncertainty: parametric bootstrap, {u['replicates']} records (seed "
+                     f"{u['seed']}), {colour}, {pct} intervals; CRB = sqrt(Cramér-Rao bound) "
+                     "at the identified modes under the same noise")
             echo(f"  {'mode':>4}  {'f std':>9}  {'f bias':>10}  {pct + ' interval (Hz)':>27}"
                  f"  {'f CRB':>9}  {'d std':>9}  {'d bias':>10}  "
                  f"{pct + ' interval':>21}  {'d CRB':>9}  {'missed':>6}")
@@ -241,6 +282,8 @@ def to_text(result, record=None, *, file=None, per_channel: bool = False, show: 
                 echo(f"  {i + 1:>4}" + "".join(f"  {v:>6.3f}" for v in row))
         sv = ", ".join(f"{v:.4g}" for v in r.singular_values[:show])
         echo(f"leading singular values: {sv}")
-        echo("noise standard deviation (residual of the fit): "
+        echo(("measurement-noise standard deviation (beyond the stochastic model's variance): "
+              if seq is not None and seq["kind"] == "correlations" else
+              "noise standard deviation (residual of the fit): ")
              + ", ".join(f"{c} {s:.4g}" for c, s in zip(chans, r.noise_sigma, strict=True)))
     return "\n".join(lines)
