@@ -434,7 +434,8 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
         ``"era"`` / ``"next-era"`` (NExT), ``"ssi-cov"`` or ``"ssi-dat"``; each channel's mean
         (or, with ``detrend="linear"``, its line) is removed first. ``columns`` is then the
         block columns ``c`` of the correlation Hankel matrix, by default
-        ``min(100, max(20, N // 50))`` raised to what the largest order needs; with
+        ``min(120, max(20, N // 30))`` raised to what the largest order needs (see
+        :mod:`bench.identification.operational` for why); with
         ``uncertainty`` the bootstrap simulates the identified stochastic model (white modal
         forces and measurement noise at the identified levels) and the bound is the exact
         stationary one (:func:`bench.crb_ambient.ambient_crb`).

@@ -7,8 +7,14 @@ colouring of the project's unit draw of realisation ``k``
 record's stream). An interval *covers* when it holds the true value of its mode; the coverage
 of ``R`` records has the binomial Monte Carlo standard error ``sqrt(c (1 - c) / R)``.
 
+Ambient scenarios (``signal.excitation == "ambient"``): record ``k`` is the benchmark's ambient
+record of realisation ``k`` (:func:`bench.signals.ambient_records`: state draws and measurement
+noise from ``(seed, k)``), identified with ``excitation="ambient"`` and the scenario's method;
+the bootstrap is that of the identified stochastic model.
+
 ``python -m bench.coverage`` measures the README's table (about 15 minutes on two cores) and
-prints it; :func:`coverage_table` is the same at any size (the tests use small ones).
+prints it; ``python -m bench.coverage 2 ambient`` the ambient one (:data:`AMBIENT_SCENARIOS`);
+:func:`coverage_table` is the same at any size (the tests use small ones).
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ class Scenario:
     noise: NoiseModel = WHITE
     bootstrap_noise: str = "ar"
     order: int = 4
+    method: str = "mstd"
 
 
 def _two_modes(samples: int = 400) -> SignalModel:
@@ -49,6 +56,16 @@ SCENARIOS = (
 )
 
 
+#: Ambient scenarios: the Note's two modes under one white force (N = 2000, dt = 0.2 s).
+AMBIENT_SCENARIOS = (
+    Scenario("ambient, NExT-MSTD, 20 dB", SignalModel(
+        (Mode(1.0, 1.0, 0.02), Mode(1.0, 1.2, 0.02)), 0.2, 2000, excitation="ambient"), 20.0),
+    Scenario("ambient, NExT-ERA, 20 dB", SignalModel(
+        (Mode(1.0, 1.0, 0.02), Mode(1.0, 1.2, 0.02)), 0.2, 2000, excitation="ambient"), 20.0,
+        method="era"),
+)
+
+
 def _records(scenario: Scenario, ks: np.ndarray, replicates: int, seed: int,
              confidence: float) -> np.ndarray:
     """Per record of ``ks``: (covers, half-width, estimate) x (frequency, damping) x mode."""
@@ -58,17 +75,29 @@ def _records(scenario: Scenario, ks: np.ndarray, replicates: int, seed: int,
     from .signals import standard_noise
 
     sig = scenario.signal
-    clean = sig.clean()
-    sigma = sig.noise_sigma(scenario.snr_db)
     truth = (sig.frequency_hz, sig.damping)
     out = np.full((len(ks), 3, 2, len(sig.modes)), np.nan)
+    if sig.is_ambient:
+        from .signals import ambient_records
+
+        sigma = sig.noise_sigma(scenario.snr_db)[None]
+    else:
+        clean = sig.clean()
+        sigma = sig.noise_sigma(scenario.snr_db)
     for j, k in enumerate(ks):
-        e = scenario.noise.colour(standard_noise(seed, [k], sig.samples)[0])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", IdentifyWarning)
-            r = identify(clean + sigma * e, dt=sig.dt, order=scenario.order,
-                         uncertainty=replicates, seed=seed + 1 + int(k), confidence=confidence,
-                         noise=scenario.bootstrap_noise)
+            if sig.is_ambient:
+                y = ambient_records(sig, seed, [k], sigma)[0, 0]
+                r = identify(y, dt=sig.dt, order=scenario.order, axis=0, channel_axis=1,
+                             excitation="ambient", method=scenario.method,
+                             uncertainty=replicates, seed=seed + 1 + int(k),
+                             confidence=confidence)
+            else:
+                e = scenario.noise.colour(standard_noise(seed, [k], sig.samples)[0])
+                r = identify(clean + sigma * e, dt=sig.dt, order=scenario.order,
+                             uncertainty=replicates, seed=seed + 1 + int(k),
+                             confidence=confidence, noise=scenario.bootstrap_noise)
         u = r.uncertainty
         for q, name in enumerate(("frequency", "damping")):
             low, high = u[f"{name}_ci_low"], u[f"{name}_ci_high"]
@@ -163,7 +192,9 @@ if __name__ == "__main__":  # pragma: no cover - the README's measurement
     import sys
 
     jobs = int(sys.argv[1]) if len(sys.argv) > 1 else 2
-    table = coverage_table(jobs=jobs)
+    ambient = len(sys.argv) > 2 and sys.argv[2] == "ambient"
+    table = coverage_table(AMBIENT_SCENARIOS, records=100, replicates=50, jobs=jobs) \
+        if ambient else coverage_table(jobs=jobs)
     print(table.to_string(index=False))
     print()
     print(markdown(table))

@@ -48,7 +48,7 @@ def _identify_orders(text: str | None) -> tuple[int, ...] | None:
 #: ``bench.identify``'s arguments that are ``identify``'s options of the same name.
 _IDENTIFY_OPTIONS = ("order", "orders", "columns", "tol_frequency", "tol_damping", "min_mac",
                      "min_stable", "uncertainty", "confidence", "lags", "observer", "markov",
-                     "excitation")
+                     "excitation", "method")
 #: ``bench.identify``'s arguments the command names otherwise, as the user typed them.
 _IDENTIFY_RENAMED = {"inputs": "--input", "references": "--references"}
 
@@ -229,8 +229,8 @@ def identify(
         "the channels; default all).", show_default=False)] = None,
     lags: Annotated[int | None, typer.Option(
         metavar="L",
-        help="Ambient: correlation lags (default 2 x columns + 1; columns default min(100, "
-        "max(20, N // 50))). With --input: Markov parameters estimated (default min(N // 2, "
+        help="Ambient: correlation lags (default 2 x columns + 1; columns default min(120, "
+        "max(20, N // 30))). With --input: Markov parameters estimated (default min(N // 2, "
         "2c + 2), c = min(400, max(50, N // 10))).", show_default=False)] = None,
     input_: Annotated[list[str] | None, typer.Option(
         "--input", metavar="NAME",
@@ -282,6 +282,8 @@ def identify(
     if per_channel and (inputs or refs):
         raise UserError(f"--per-channel: a record with {'--input' if inputs else '--references'}"
                         " is identified jointly over its channels")
+    if method in AMBIENT and excitation == "impulse":
+        raise UserError(f"--method {method}: takes ambient records; pass --excitation ambient")
     if len(names) > 1 and not per_channel and method not in BUILTIN_MIMO \
             and excitation == "impulse":
         raise UserError(f"--method {method}: takes one channel; the {len(names)} channels are "

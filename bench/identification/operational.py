@@ -31,14 +31,18 @@ response with ``p q`` channels, as above.
 
 Defaults and why
 ----------------
-Correlations: ``c + 1`` block columns, ``c = min(100, max(20, N // 50))`` raised to the least
-the order needs (``c min(p, r) >= n``, one block row more for SSI's shift), and ``L = 2 c + 1``
-lags (:func:`bench.kernels.ambient.default_lags`: the Hankel matrix square, ``c + 1`` block
-rows and columns, Peeters and De Roeck's ``T_{1|i}`` with ``i = c + 1``). The estimated
-correlation's error does not fall along the lags while the correlation itself decays, so its
-tail adds noise and no signal: a few per cent of the record's length in lags, bounded by 201
-(pyOMA2's and koma's examples use 20 to 60 block rows), keeps the matrix small and its lags
-where the correlation stands above its error. Markov parameters: ``K = min(N // 2, 2 c' + 2)``
+Correlations: ``c + 1`` block columns, ``c = min(120, max(20, N // 30))`` raised to the least
+the order needs (``c >= n`` for NExT, whose references are stacked as outputs; ``c min(p, r)
+>= n`` for SSI), and ``L = 2 c + 1`` lags (:func:`bench.kernels.ambient.default_lags`: the
+Hankel matrix square, ``c + 1`` block rows and columns, Peeters and De Roeck's ``T_{1|i}`` with
+``i = c + 1``). The estimated correlation's error does not fall along the lags while the
+correlation itself decays, so its tail adds noise and no signal, and too few lags cover too
+little of the slowest mode's decay: the best ``c`` depends on the modes (measured with NExT-MSTD
+at order 4, 8 records each: the Note's two modes at 20 dB, N = 2000, best at c = 100 to 150;
+a three-output frame with a faster second mode at 30 dB, N = 3000, best at c = 40 to 60; this
+rule's 66 and 100 are within 1.5 times the best RMS error in both). Pass ``columns`` (and
+``lags``) where the correlation time is known: ``L`` of about one to two correlation times
+``1 / (zeta w dt)`` of the slowest mode. Markov parameters: ``K = min(N // 2, 2 c' + 2)``
 of them with ``c' = min(400, max(50, N // 10))``, raised to what the order needs; OKID's
 observer ``l = max(10, 2 ceil(n / p) + 2)`` lags (at least the observability index ``n / p``
 for exactness, more under noise, where the least-squares observer tends to the Kalman filter's,
@@ -91,12 +95,13 @@ AMBIENT_METHODS = {"era": "next-era", "mstd": "next-mstd", "next-era": "next-era
                    "next-mstd": "next-mstd", "ssi-cov": "ssi-cov", "ssi-dat": "ssi-dat"}
 #: How the Markov parameters of a forced record are estimated.
 MARKOV_METHODS = ("okid", "fir")
-#: Default block columns of the correlation Hankel matrix: ``N // 50`` within these bounds.
-AMBIENT_COLUMNS = (20, 100)
+#: Default block columns of the correlation Hankel matrix: ``N // 30`` within these bounds.
+AMBIENT_COLUMNS = (20, 120)
 #: Default ERA/MSTD columns on Markov parameters: ``N // 10`` within these bounds.
 FORCED_COLUMNS = (50, 400)
-#: A record is flat when the RMS of its quarters lies within this ratio, and a mode's damping
-#: is near zero below this: a free decay identified so looks like an ambient or forced record.
+#: A record does not decay when its last quarter's RMS is at least its first's over this ratio,
+#: and a mode's damping is near zero below this: a free decay identified so looks like an
+#: ambient or forced record.
 FLAT_RATIO, NEAR_ZERO_DAMPING = 1.5, 0.005
 #: Floor of the measurement-noise variance of the stochastic model, relative to the channel's
 #: variance (the bound needs it positive).
@@ -113,7 +118,7 @@ def ambient_columns(samples: int, top: int, outputs: int, references: int,
     lo, hi = AMBIENT_COLUMNS
     # NExT stacks the references as outputs (one column per lag), SSI has block columns of r
     need = top if method.startswith("next") else _ceil(top, min(outputs, references))
-    return int(max(need, min(hi, max(lo, samples // 50))))
+    return int(max(need, min(hi, max(lo, samples // 30))))
 
 
 def forced_counts(samples: int, top: int, outputs: int, inputs: int) -> tuple[int, int, int]:
@@ -132,21 +137,23 @@ def stationary_notes(y: np.ndarray, damping: np.ndarray, frequency_hz: np.ndarra
                      dt: float) -> list[str]:
     """A warning when a record identified as a free decay looks stationary and a damping is near 0.
 
-    A free decay's envelope falls; a record whose quarters have RMS within :data:`FLAT_RATIO`
-    of one another, identified with a damping ratio below :data:`NEAR_ZERO_DAMPING`, is most
-    likely an ambient or forced response, whose damping a free-decay fit does not measure.
+    A free decay's envelope falls; a record whose last quarter's RMS is at least its first's
+    over :data:`FLAT_RATIO`, identified with a damping ratio below :data:`NEAR_ZERO_DAMPING`,
+    is most likely an ambient or forced response, whose damping a free-decay fit does not
+    measure (a truly undamped free decay gets the hint too: it says what to do if the record
+    is not one).
     """
     n_samp = y.shape[0]
     d = np.asarray(damping, float)
     if n_samp < 64 or not np.isfinite(d).any() or np.nanmin(d) >= NEAR_ZERO_DAMPING:
         return []
     quarters = np.array_split(y - y.mean(axis=0), 4)
-    rms = np.array([np.sqrt(np.mean(q * q)) for q in quarters])
-    if rms.min() <= 0 or rms.max() / rms.min() > FLAT_RATIO:
+    first, last = (float(np.sqrt(np.mean(q * q))) for q in (quarters[0], quarters[-1]))
+    if first <= 0 or last < first / FLAT_RATIO:
         return []
     m = int(np.nanargmin(d))
     return [f"mode {m + 1} ({frequency_hz[m]:.5g} Hz) has damping {d[m]:.3g} while the record "
-            f"does not decay (RMS of its quarters within a factor {rms.max() / rms.min():.2f}): "
+            f"does not decay (RMS of its last quarter {last / first:.2f} times its first's): "
             "it looks stationary, not a free decay; if it is the response to unmeasured "
             "forces, identify it with --excitation ambient (excitation='ambient'), and if the "
             "force was measured, with --input NAME (inputs=[...])"]
@@ -259,7 +266,8 @@ def identify_ambient(y: np.ndarray, dt: float, settings: Settings, progress=None
     unit2 = 2.0 ** (2 * shift)
     residues, shapes, mpc_, mac_ = _collapse(rec, p, r, unit2)
     notes = list(rec.warnings)
-    model, noise_var, keep = stochastic_model(corr, ys, refs, rec.poles, shapes, dt)
+    model, noise_var, keep = stochastic_model(corr, np.mean(ys * ys, axis=0), refs,
+                                              rec.poles, shapes, dt)
     sigma = np.sqrt(noise_var) if noise_var is not None else np.full(p, np.nan)
     unc = None
     if settings.uncertainty and model is not None:
@@ -276,7 +284,7 @@ def identify_ambient(y: np.ndarray, dt: float, settings: Settings, progress=None
                              "columns": settings.columns})
 
 
-def stochastic_model(corr: np.ndarray, y: np.ndarray, refs, poles: np.ndarray,
+def stochastic_model(corr: np.ndarray, variance: np.ndarray, refs, poles: np.ndarray,
                      shapes: np.ndarray, dt: float):
     """The identified modes as a stochastic modal model, and each channel's noise variance.
 
@@ -286,6 +294,19 @@ def stochastic_model(corr: np.ndarray, y: np.ndarray, refs, poles: np.ndarray,
     squares fit of the model's correlations to ``corr`` at lags ``1 .. L``, and each channel's
     measurement-noise variance is its variance beyond the model's (at least
     :data:`NOISE_FLOOR` of it).
+
+    Parameters
+    ----------
+    corr : ndarray, shape (L + 1, p, r)
+        The record's correlation functions with the references ``refs`` (units of y squared).
+    variance : ndarray, shape (p,)
+        Each channel's variance (mean square after the mean is removed).
+    refs : sequence of int
+    poles : ndarray, complex, shape (M,)
+        The identified continuous poles (NaN in an empty slot).
+    shapes : ndarray, complex, shape (M, p)
+        Their normalised shapes.
+    dt : float
 
     Returns
     -------
@@ -324,7 +345,7 @@ def stochastic_model(corr: np.ndarray, y: np.ndarray, refs, poles: np.ndarray,
     keep[slots[live]] = True
     phi, intensity = phi[:, live], intensity[live]
     model = modal_model(w[keep], zeta[keep], dt, phi, np.eye(phi.shape[1]), intensity)
-    var = np.mean(y * y, axis=0)
+    var = np.asarray(variance, float)
     model_var = np.diag(covariance_sequence(model, 0)[0])
     noise_var = np.maximum(var - model_var, NOISE_FLOOR * var)
     return model, noise_var, keep
@@ -438,16 +459,23 @@ def identify_forced(yall: np.ndarray, dt: float, settings: Settings,
     rec = identify_record(seq, dt, inner, progress, derived=True)
     unit = 2.0 ** (sy - su)
     residues, shapes, mpc_, mac_ = _collapse(rec, p, q, unit)
-    # the noise of the outputs: what the Markov parameters leave of the record
-    fitted = _forced_response(h, us)
-    sigma = np.sqrt(np.mean((ys - fitted) ** 2, axis=0)) * 2.0**sy
+    # the noise of the outputs: what the identified model leaves of the record
+    ok = np.isfinite(rec.poles)
+    # (the engine's residues are in the units of the sequence it was given)
+    impulse = _pair_response(rec.poles[ok], rec.residues[ok], dt, n_samp - 1)
+    model_h = np.concatenate([h[:1], impulse.reshape(n_samp - 1, p, q)])
+    fitted = _forced_response(model_h, us)
+    sigma_s = np.sqrt(np.mean((ys - fitted) ** 2, axis=0))
+    sigma = sigma_s * 2.0**sy
     with np.errstate(over="ignore"):
         sv = np.asarray(rec.singular_values) * unit
     notes = list(rec.warnings)
-    if settings.uncertainty:
-        notes.append("uncertainty is not computed for records with a measured input")
+    unc = None
+    if settings.uncertainty and ok.any():
+        unc = forced_uncertainty(us, fitted, sigma_s, rec.poles, rec.residues, dt, rec.order,
+                                 settings, notes, progress)
     return replace(rec, samples=n_samp, residues=residues, shapes=shapes, mpc=mpc_, mac=mac_,
-                   singular_values=sv, noise_sigma=sigma, warnings=tuple(notes),
+                   singular_values=sv, noise_sigma=sigma, warnings=tuple(notes), uncertainty=unc,
                    sequence={"kind": "markov", "markov": settings.markov,
                              "inputs": ins, "count": settings.lags,
                              "observer": settings.observer if settings.markov == "okid"
@@ -632,3 +660,114 @@ def run_settings(*, n_samp: int, p: int, names: tuple[str, ...], top: int, metho
     out_names = tuple(n for k, n in enumerate(names) if k not in ins)
     return Settings(method=method, columns=columns, lags=count, inputs=ins, markov=markov,
                     observer=obs if markov == "okid" else None, **common), out_names
+
+
+def _pair_response(s: np.ndarray, c: np.ndarray, dt: float, samples: int) -> np.ndarray:
+    """``Im(sum_m c_m exp(s_m k dt))``, ``k = 0 .. samples - 1``, per channel: (samples, channels)."""
+    t = np.arange(samples) * dt
+    out = np.zeros((samples, c.shape[1]))
+    for m in range(len(s)):
+        out += (c[m][None, :] * np.exp(s[m] * t)[:, None]).imag
+    return out
+
+
+def forced_crb(s: np.ndarray, c: np.ndarray, u: np.ndarray, noise_sigma: np.ndarray,
+               dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """sqrt(CRB) of damping ratio and frequency (Hz) from a record with known inputs.
+
+    The output-error model ``y_o[k] = sum_i (D_oi u_i[k] + sum_{j>=1} h_oi[j] u_i[k - j]) +
+    e_o[k]``, ``h_oi[j] = Im(sum_m c_m,(o,i) exp(s_m (j - 1) dt))`` (the Markov parameters as
+    identified: a residue per mode and (output, input) pair), the record from rest, white
+    Gaussian noise of standard deviation ``noise_sigma[o]``. Unknowns: per mode ``sigma``, ``wd``
+    and the pairs' complex residues, and every ``D_oi``. The Jacobian is that of the impulse
+    response (:func:`bench.crb.residue_jacobian`) convolved with the inputs; the delta method
+    maps ``(sigma, wd)`` to ``(zeta, f)`` (:func:`bench.crb.delta_method`).
+
+    Parameters
+    ----------
+    s : ndarray, complex, shape (M,)
+    c : ndarray, complex, shape (M, p q)
+        Output-major pairs ``(o, i)``.
+    u : ndarray, shape (N, q)
+    noise_sigma : ndarray, shape (p,)
+    dt : float
+
+    Returns
+    -------
+    (damping, frequency_hz) : ndarrays, shape (M,)
+    """
+    from scipy.signal import fftconvolve
+
+    from ..crb import delta_method, residue_jacobian
+
+    n_samp, q = u.shape
+    p = len(noise_sigma)
+    jac = residue_jacobian(s, c, np.arange(n_samp - 1) * dt)  # (N - 1, p q, K)
+    k_modes = jac.shape[2]
+    f_mat = np.zeros((k_modes + p * q, k_modes + p * q))
+    for o in range(p):
+        j_o = np.zeros((n_samp, k_modes + p * q))
+        for i in range(q):
+            for col in range(k_modes):
+                j_o[1:, col] += fftconvolve(u[:, i], jac[:, o * q + i, col])[:n_samp - 1]
+            j_o[:, k_modes + o * q + i] = u[:, i]
+        f_mat += j_o.T @ j_o / noise_sigma[o] ** 2
+    width = jac.shape[2] // len(s)
+    w = np.abs(s)
+    return delta_method(f_mat, -s.real, s.imag, w, [(m * width, m * width + 1)
+                                                     for m in range(len(s))])
+
+
+def forced_uncertainty(u, fitted, sigma, poles, residues, dt, order, settings: Settings, notes,
+                       progress=None) -> dict:
+    """Bootstrap and bound figures of every mode of a record with measured inputs.
+
+    Bootstrap record ``k`` is the identified model's response to the measured input plus white
+    noise of each output's residual level, ``standard_noise(seed, k)``; its Markov parameters
+    and poles are estimated as the record's were (same estimator, counts, columns, order).
+    The bound is :func:`forced_crb` at the identified modes.
+    """
+    from ..kernels import assign_to_modes, continuous_poles, within_gate
+    from ..signals import standard_noise
+    from .bootstrap import interval_summary
+    from .realization import batch_poles
+
+    valid = np.isfinite(poles)
+    modes = poles[valid]
+    reps, seed = settings.uncertainty, settings.seed
+    n_samp, p = fitted.shape
+    est = np.empty((reps, len(modes)), complex)
+    for start in range(0, reps, 8):
+        ks = np.arange(start, min(start + 8, reps))
+        yb = fitted[None] + standard_noise(seed, ks, n_samp, (p,)) * sigma
+        h = markov_parameters(u, yb, settings)
+        seq = h[:, 1:].reshape(len(ks), settings.lags - 1, -1)
+        peak = np.max(np.abs(seq), axis=(1, 2), keepdims=True)
+        seq = seq / np.where(np.isfinite(peak) & (peak > 0), peak, 1.0)
+        z = batch_poles(seq, settings.columns, order, settings.method)
+        sm = assign_to_modes(continuous_poles(z, dt), modes)
+        est[ks] = np.where(within_gate(sm, modes), sm, np.nan + 0j)
+        if progress is not None:
+            progress("bootstrap", int(ks[-1]) + 1, reps)
+    crb_d, crb_f = forced_crb(modes, residues[valid], u, sigma, dt)
+    w = np.abs(modes)
+    f_hat, d_hat = w / (2 * np.pi), -modes.real / w
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f_star, d_star = np.abs(est) / (2 * np.pi), -est.real / np.abs(est)
+    m_count = len(poles)
+    out = {"replicates": reps, "seed": seed, "confidence": settings.confidence,
+           "noise": {"model": "forced", "noise_sigma": [float(v) for v in sigma]}}
+    for name, star, hat, bound in (("frequency", f_star, f_hat, crb_f),
+                                   ("damping", d_star, d_hat, crb_d)):
+        summ = interval_summary(star, hat, settings.confidence)
+        for key in ("std", "bias", "low", "high"):
+            arr = np.full(m_count, np.nan)
+            arr[valid] = summ[key]
+            out[f"{name}_{key}"] = arr
+        arr = np.full(m_count, np.nan)
+        arr[valid] = bound
+        out[f"{name}_crb"] = arr
+    fails = np.zeros(m_count, int)
+    fails[valid] = interval_summary(f_star, f_hat, settings.confidence)["failures"]
+    out["failures"] = fails
+    return out

@@ -80,15 +80,16 @@ def to_dict(result, record=None, *, file=None, per_channel: bool = False) -> dic
                            "stability": str(c), "mode": int(md)}
                           for o, f, d, c, md in zip(st.order, st.frequency_hz, st.damping,
                                                     st.stability, st.mode, strict=True)]}
-        if r.uncertainty is not None and r.uncertainty["noise"]["model"] == "ambient":
+        if r.uncertainty is not None and r.uncertainty["noise"]["model"] in ("ambient",
+                                                                             "forced"):
             nz = r.uncertainty["noise"]
             out["bootstrap"] = {"replicates": r.uncertainty["replicates"],
                                 "seed": r.uncertainty["seed"],
                                 "confidence": r.uncertainty["confidence"],
-                                "model": "ambient",
-                                "modal_force_intensity": nz["intensity"],
-                                "noise_var": {c: _f(v) for c, v in
-                                              zip(chans, nz["noise_var"], strict=True)}}
+                                **{k: v for k, v in nz.items() if k != "noise_var"}}
+            if "noise_var" in nz:
+                out["bootstrap"]["noise_var"] = {c: _f(v) for c, v in
+                                                 zip(chans, nz["noise_var"], strict=True)}
         elif r.uncertainty is not None:
             nz = r.uncertainty["noise"]
             out["bootstrap"] = {"replicates": r.uncertainty["replicates"],
@@ -245,7 +246,12 @@ def to_text(result, record=None, *, file=None, per_channel: bool = False, show: 
             u = r.uncertainty
             pct = f"{100 * u['confidence']:g} %"
             nz = u["noise"]
-            if nz["model"] == "ambient":
+            if nz["model"] == "forced":
+                echo(f"uncertainty: parametric bootstrap of the identified input-output model "
+                     f"(the measured input, white output noise at the residual's level), "
+                     f"{u['replicates']} records (seed {u['seed']}), {pct} intervals; CRB = "
+                     "sqrt(Cramér-Rao bound) of the output-error model with the input known")
+            elif nz["model"] == "ambient":
                 echo(f"uncertainty: parametric bootstrap of the identified stochastic model "
                      f"(white modal forces and measurement noise at the identified levels), "
                      f"{u['replicates']} records (seed {u['seed']}), {pct} intervals; CRB = "
