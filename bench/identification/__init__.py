@@ -15,9 +15,13 @@
     is :func:`bench.crb.residue_crb`).
 :mod:`.engine`
     One record end to end (:func:`identify_record`), the stages composed.
+:mod:`.operational`
+    Ambient records (their correlation functions: NExT-ERA/MSTD, SSI-cov, SSI-dat) and forced
+    records (their Markov parameters by OKID or least squares) made the impulse-like sequence
+    the engine identifies; the stochastic model's bootstrap and the bounds of both.
 
 The public entry point is :func:`bench.identify` (:mod:`bench.api`); the command is
-``mstd-bench identify``. Dependencies point one way: engine -> bootstrap -> stabilisation ->
+``mstd-bench identify``. Dependencies point one way: operational -> engine -> bootstrap -> stabilisation ->
 shapes, realization -> :mod:`bench.kernels`, records.
 """
 

@@ -303,17 +303,31 @@ def record_uncertainty(fitted, sigma, poles, resid, dt, settings: Settings, orde
                     method=settings.method, detrend=settings.detrend,
                     replicates=settings.uncertainty, seed=settings.seed, progress=report,
                     noise=models)
+    crb_d, crb_f = residue_crb(poles[valid], resid[valid], sigma, dt, n_samp, noise=models)
+    head = {"replicates": settings.uncertainty, "seed": settings.seed,
+            "confidence": settings.confidence, "noise": info}
+    return bootstrap_figures(poles, valid, est, crb_d, crb_f, settings.confidence, head, notes)
+
+
+def bootstrap_figures(poles, valid, est, crb_damping, crb_frequency, confidence: float,
+                      head: dict, notes: list) -> dict:
+    """The uncertainty figures of every mode from the bootstrap's paired poles and the bound.
+
+    ``poles`` (M,) are the identified continuous poles, ``valid`` those the bootstrap
+    followed, ``est`` (R, valid.sum()) the replicates' paired poles (NaN where missed) and the
+    bounds per followed mode; ``head`` begins the dict. A mode missed by more than a tenth of
+    the replicates is warned about in ``notes``. Returns ``head`` with ``{frequency,
+    damping}_{std, bias, low, high, crb}`` and ``failures``, each (M,), NaN where not followed.
+    """
     w = np.abs(poles[valid])
     f_hat, d_hat = w / (2 * np.pi), -poles[valid].real / w
     with np.errstate(invalid="ignore", divide="ignore"):
         f_star, d_star = np.abs(est) / (2 * np.pi), -est.real / np.abs(est)
-    crb_d, crb_f = residue_crb(poles[valid], resid[valid], sigma, dt, n_samp, noise=models)
-    out = {"replicates": settings.uncertainty, "seed": settings.seed,
-           "confidence": settings.confidence, "noise": info}
-    m_count = len(poles)
-    for name, star, hat, bound in (("frequency", f_star, f_hat, crb_f),
-                                   ("damping", d_star, d_hat, crb_d)):
-        summ = interval_summary(star, hat, settings.confidence)
+    out = dict(head)
+    m_count, replicates = len(poles), est.shape[0]
+    for name, star, hat, bound in (("frequency", f_star, f_hat, crb_frequency),
+                                   ("damping", d_star, d_hat, crb_damping)):
+        summ = interval_summary(star, hat, confidence)
         for key in ("std", "bias", "low", "high"):
             arr = np.full(m_count, np.nan)
             arr[valid] = summ[key]
@@ -322,11 +336,11 @@ def record_uncertainty(fitted, sigma, poles, resid, dt, settings: Settings, orde
         arr[valid] = bound
         out[f"{name}_crb"] = arr
     fails = np.zeros(m_count, int)
-    fails[valid] = interval_summary(f_star, f_hat, settings.confidence)["failures"]
+    fails[valid] = interval_summary(f_star, f_hat, confidence)["failures"]
     out["failures"] = fails
     worst = int(fails.max()) if m_count else 0
-    if worst > 0.1 * settings.uncertainty:
-        notes.append(f"{worst} of {settings.uncertainty} bootstrap records did not find mode "
+    if worst > 0.1 * replicates:
+        notes.append(f"{worst} of {replicates} bootstrap records did not find mode "
                      f"{int(np.argmax(fails)) + 1}: its figures use the rest and understate "
                      "its uncertainty")
     return out

@@ -44,6 +44,10 @@ DEFAULT_COLUMNS_MIN, DEFAULT_COLUMNS_PER_ORDER = 800, 20
 OFFSET_RATIO = 0.25
 
 
+#: A record does not decay when its last quarter's RMS is at least its first's over this ratio,
+#: and a mode's damping is near zero below this: a free decay identified so looks like an
+#: ambient or forced record.
+FLAT_RATIO, NEAR_ZERO_DAMPING = 1.5, 0.005
 #: The data pass untouched inside this peak range, else they are scaled by a power of 2.
 _PEAK_RANGE = (2.0**-100, 2.0**100)
 
@@ -200,8 +204,6 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None,
         # (a diagram's own choice of order already has room for an offset's pole)
         notes += offset_notes(fit["z"], raw_mean, raw_std, n_samp)
     if not derived and peak > 0:
-        from .operational import stationary_notes
-
         notes += stationary_notes(y, damp, freq, dt)
     unc = None
     if settings.uncertainty and ok.any():
@@ -237,3 +239,29 @@ def offset_notes(z, mean, std, n_samp) -> list[str]:
                    f"(standard deviation {std[o]:.4g}); if it is an offset, detrending (mean) "
                    "removes it")
     return out
+
+
+def stationary_notes(y: np.ndarray, damping: np.ndarray, frequency_hz: np.ndarray,
+                     dt: float) -> list[str]:
+    """A warning when a record identified as a free decay looks stationary and a damping is near 0.
+
+    A free decay's envelope falls; a record whose last quarter's RMS is at least its first's
+    over :data:`FLAT_RATIO`, identified with a damping ratio below :data:`NEAR_ZERO_DAMPING`,
+    is most likely an ambient or forced response, whose damping a free-decay fit does not
+    measure (a truly undamped free decay gets the hint too: it says what to do if the record
+    is not one).
+    """
+    n_samp = y.shape[0]
+    d = np.asarray(damping, float)
+    if n_samp < 64 or not np.isfinite(d).any() or np.nanmin(d) >= NEAR_ZERO_DAMPING:
+        return []
+    quarters = np.array_split(y - y.mean(axis=0), 4)
+    first, last = (float(np.sqrt(np.mean(q * q))) for q in (quarters[0], quarters[-1]))
+    if first <= 0 or last < first / FLAT_RATIO:
+        return []
+    m = int(np.nanargmin(d))
+    return [f"mode {m + 1} ({frequency_hz[m]:.5g} Hz) has damping {d[m]:.3g} while the record "
+            f"does not decay (RMS of its last quarter {last / first:.2f} times its first's): "
+            "it looks stationary, not a free decay; if it is the response to unmeasured "
+            "forces, identify it with --excitation ambient (excitation='ambient'), and if the "
+            "force was measured, with --input NAME (inputs=[...])"]

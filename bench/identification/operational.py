@@ -99,10 +99,6 @@ MARKOV_METHODS = ("okid", "fir")
 AMBIENT_COLUMNS = (20, 120)
 #: Default ERA/MSTD columns on Markov parameters: ``N // 10`` within these bounds.
 FORCED_COLUMNS = (50, 400)
-#: A record does not decay when its last quarter's RMS is at least its first's over this ratio,
-#: and a mode's damping is near zero below this: a free decay identified so looks like an
-#: ambient or forced record.
-FLAT_RATIO, NEAR_ZERO_DAMPING = 1.5, 0.005
 #: Floor of the measurement-noise variance of the stochastic model, relative to the channel's
 #: variance (the bound needs it positive).
 NOISE_FLOOR = 1e-6
@@ -128,35 +124,6 @@ def forced_counts(samples: int, top: int, outputs: int, inputs: int) -> tuple[in
     count = max(min(samples // 2, 2 * columns + 2), columns + _ceil(top, outputs) + 1)
     observer = max(10, 2 * _ceil(top, outputs) + 2)
     return int(count), int(columns), int(observer)
-
-
-# ------------------------------------------------------------------ the warning for impulse records
-
-
-def stationary_notes(y: np.ndarray, damping: np.ndarray, frequency_hz: np.ndarray,
-                     dt: float) -> list[str]:
-    """A warning when a record identified as a free decay looks stationary and a damping is near 0.
-
-    A free decay's envelope falls; a record whose last quarter's RMS is at least its first's
-    over :data:`FLAT_RATIO`, identified with a damping ratio below :data:`NEAR_ZERO_DAMPING`,
-    is most likely an ambient or forced response, whose damping a free-decay fit does not
-    measure (a truly undamped free decay gets the hint too: it says what to do if the record
-    is not one).
-    """
-    n_samp = y.shape[0]
-    d = np.asarray(damping, float)
-    if n_samp < 64 or not np.isfinite(d).any() or np.nanmin(d) >= NEAR_ZERO_DAMPING:
-        return []
-    quarters = np.array_split(y - y.mean(axis=0), 4)
-    first, last = (float(np.sqrt(np.mean(q * q))) for q in (quarters[0], quarters[-1]))
-    if first <= 0 or last < first / FLAT_RATIO:
-        return []
-    m = int(np.nanargmin(d))
-    return [f"mode {m + 1} ({frequency_hz[m]:.5g} Hz) has damping {d[m]:.3g} while the record "
-            f"does not decay (RMS of its last quarter {last / first:.2f} times its first's): "
-            "it looks stationary, not a free decay; if it is the response to unmeasured "
-            "forces, identify it with --excitation ambient (excitation='ambient'), and if the "
-            "force was measured, with --input NAME (inputs=[...])"]
 
 
 # ------------------------------------------------------------------ shared post-processing
@@ -263,7 +230,8 @@ def identify_ambient(y: np.ndarray, dt: float, settings: Settings, progress=None
         _ssi_realise(ys, corr, refs, lags, method)
     inner = _inner(settings, {"next-era": "era", "next-mstd": "mstd"}.get(method, "era"))
     rec = identify_record(seq, dt, inner, progress, realise=realise, derived=True)
-    unit2 = 2.0 ** (2 * shift)
+    with np.errstate(over="ignore"):  # a correlation beyond the float range is inf
+        unit2 = np.ldexp(1.0, 2 * shift)
     residues, shapes, mpc_, mac_ = _collapse(rec, p, r, unit2)
     notes = list(rec.warnings)
     model, noise_var, keep = stochastic_model(corr, np.mean(ys * ys, axis=0), refs,
@@ -275,7 +243,7 @@ def identify_ambient(y: np.ndarray, dt: float, settings: Settings, progress=None
                                   settings, refs, notes, progress)
     with np.errstate(over="ignore"):
         sv = np.asarray(rec.singular_values) * unit2
-        sigma = sigma * 2.0**shift
+        sigma = np.ldexp(sigma, shift)
     spec = spectrum(y, dt, refs)
     return replace(rec, method=settings.method, samples=n_samp, residues=residues,
                    shapes=shapes, mpc=mpc_, mac=mac_, singular_values=sv, noise_sigma=sigma,
@@ -372,7 +340,7 @@ def ambient_uncertainty(model, noise_var, kept, poles, samples: int, order: int,
     from ..kernels import assign_to_modes, continuous_poles, within_gate
     from ..kernels.statespace import discrete, simulate
     from ..signals import standard_noise, state_draws
-    from .bootstrap import interval_summary
+    from .bootstrap import bootstrap_figures
 
     modes = np.asarray(poles)[kept]
     reps, seed, dt = settings.uncertainty, settings.seed, model.dt
@@ -393,33 +361,11 @@ def ambient_uncertainty(model, noise_var, kept, poles, samples: int, order: int,
         if progress is not None:
             progress("bootstrap", int(ks[-1]) + 1, reps)
     bound = ambient_crb(model, noise_var, samples)
-    w = np.abs(modes)
-    f_hat, d_hat = w / (2 * np.pi), -modes.real / w
-    with np.errstate(invalid="ignore", divide="ignore"):
-        f_star, d_star = np.abs(est) / (2 * np.pi), -est.real / np.abs(est)
-    m_count = len(poles)
-    out = {"replicates": reps, "seed": seed, "confidence": settings.confidence,
-           "noise": {"model": "ambient", "intensity": [float(v) for v in model.intensity],
-                     "noise_var": [float(v) for v in noise_var]}}
-    for name, star, hat, crb in (("frequency", f_star, f_hat, bound.frequency_hz),
-                                 ("damping", d_star, d_hat, bound.damping)):
-        summ = interval_summary(star, hat, settings.confidence)
-        for key in ("std", "bias", "low", "high"):
-            arr = np.full(m_count, np.nan)
-            arr[kept] = summ[key]
-            out[f"{name}_{key}"] = arr
-        arr = np.full(m_count, np.nan)
-        arr[kept] = crb
-        out[f"{name}_crb"] = arr
-    fails = np.zeros(m_count, int)
-    fails[kept] = interval_summary(f_star, f_hat, settings.confidence)["failures"]
-    out["failures"] = fails
-    worst = int(fails.max()) if m_count else 0
-    if worst > 0.1 * reps:
-        notes.append(f"{worst} of {reps} bootstrap records did not find mode "
-                     f"{int(np.argmax(fails)) + 1}: its figures use the rest and understate "
-                     "its uncertainty")
-    return out
+    head = {"replicates": reps, "seed": seed, "confidence": settings.confidence,
+            "noise": {"model": "ambient", "intensity": [float(v) for v in model.intensity],
+                      "noise_var": [float(v) for v in noise_var]}}
+    return bootstrap_figures(np.asarray(poles), kept, est, bound.damping, bound.frequency_hz,
+                             settings.confidence, head, notes)
 
 
 # ------------------------------------------------------------------ forced records
@@ -457,7 +403,8 @@ def identify_forced(yall: np.ndarray, dt: float, settings: Settings,
     seq = h[1:].reshape(settings.lags - 1, p * q)
     inner = _inner(settings, settings.method)
     rec = identify_record(seq, dt, inner, progress, derived=True)
-    unit = 2.0 ** (sy - su)
+    with np.errstate(over="ignore"):
+        unit = np.ldexp(1.0, sy - su)
     residues, shapes, mpc_, mac_ = _collapse(rec, p, q, unit)
     # the noise of the outputs: what the identified model leaves of the record
     ok = np.isfinite(rec.poles)
@@ -466,7 +413,7 @@ def identify_forced(yall: np.ndarray, dt: float, settings: Settings,
     model_h = np.concatenate([h[:1], impulse.reshape(n_samp - 1, p, q)])
     fitted = _forced_response(model_h, us)
     sigma_s = np.sqrt(np.mean((ys - fitted) ** 2, axis=0))
-    sigma = sigma_s * 2.0**sy
+    sigma = np.ldexp(sigma_s, sy)
     with np.errstate(over="ignore"):
         sv = np.asarray(rec.singular_values) * unit
     notes = list(rec.warnings)
@@ -555,7 +502,7 @@ def run_settings(*, n_samp: int, p: int, names: tuple[str, ...], top: int, metho
                   tol_damping=tol_damping, min_mac=min_mac, min_stable=min_stable,
                   uncertainty=uncertainty, seed=seed, confidence=confidence, detrend=detrend,
                   noise=noise, excitation=excitation)
-    given_columns = columns
+    given_columns, given_lags = columns, lags
     if columns is not None:
         columns = integer("columns", columns, low=1)
         if columns > MAX_COLUMNS:
@@ -600,6 +547,10 @@ def run_settings(*, n_samp: int, p: int, names: tuple[str, ...], top: int, metho
                 check_ssi_dat(n_samp, lags, columns, top, p, r)
         except ValueError as exc:
             reason = str(exc).split(": ", 1)[-1] if ": " in str(exc) else str(exc)
+            if given_columns is None and given_lags is None:
+                raise ParameterError.of(
+                    "y", f"{n_samp:,} samples of {p} channel(s) are too short for order {top} "
+                    f"by {name} (lags = {lags}, columns = {columns}: {reason})") from None
             if given_columns is None and lags is not None:
                 raise ParameterError.of("lags", f"with the default columns {columns}: "
                                         + reason, shown(lags), value=lags) from None
@@ -729,7 +680,7 @@ def forced_uncertainty(u, fitted, sigma, poles, residues, dt, order, settings: S
     """
     from ..kernels import assign_to_modes, continuous_poles, within_gate
     from ..signals import standard_noise
-    from .bootstrap import interval_summary
+    from .bootstrap import bootstrap_figures
     from .realization import batch_poles
 
     valid = np.isfinite(poles)
@@ -750,24 +701,6 @@ def forced_uncertainty(u, fitted, sigma, poles, residues, dt, order, settings: S
         if progress is not None:
             progress("bootstrap", int(ks[-1]) + 1, reps)
     crb_d, crb_f = forced_crb(modes, residues[valid], u, sigma, dt)
-    w = np.abs(modes)
-    f_hat, d_hat = w / (2 * np.pi), -modes.real / w
-    with np.errstate(invalid="ignore", divide="ignore"):
-        f_star, d_star = np.abs(est) / (2 * np.pi), -est.real / np.abs(est)
-    m_count = len(poles)
-    out = {"replicates": reps, "seed": seed, "confidence": settings.confidence,
-           "noise": {"model": "forced", "noise_sigma": [float(v) for v in sigma]}}
-    for name, star, hat, bound in (("frequency", f_star, f_hat, crb_f),
-                                   ("damping", d_star, d_hat, crb_d)):
-        summ = interval_summary(star, hat, settings.confidence)
-        for key in ("std", "bias", "low", "high"):
-            arr = np.full(m_count, np.nan)
-            arr[valid] = summ[key]
-            out[f"{name}_{key}"] = arr
-        arr = np.full(m_count, np.nan)
-        arr[valid] = bound
-        out[f"{name}_crb"] = arr
-    fails = np.zeros(m_count, int)
-    fails[valid] = interval_summary(f_star, f_hat, settings.confidence)["failures"]
-    out["failures"] = fails
-    return out
+    head = {"replicates": reps, "seed": seed, "confidence": settings.confidence,
+            "noise": {"model": "forced", "noise_sigma": [float(v) for v in sigma]}}
+    return bootstrap_figures(poles, valid, est, crb_d, crb_f, settings.confidence, head, notes)
