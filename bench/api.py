@@ -438,7 +438,10 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
         :mod:`bench.identification.operational` for why); with
         ``uncertainty`` the bootstrap simulates the identified stochastic model (white modal
         forces and measurement noise at the identified levels) and the bound is the exact
-        stationary one (:func:`bench.crb_ambient.ambient_crb`).
+        stationary one (:func:`bench.crb_ambient.ambient_crb`). The residues and singular
+        values are then those of the correlation functions (units of ``y`` squared) and
+        ``noise_sigma`` each channel's measurement noise (its variance beyond the identified
+        model's).
     references : sequence of int or str, optional
         Ambient records: the reference channels (0-based indices or names of
         ``channel_names``), distinct; default every channel.
@@ -476,13 +479,33 @@ def identify(y, *, dt: float, order: int | None = None, columns: int | None = No
         A constant offset left in a record, fewer singular values above the rounding floor than
         the order, physical modes of a diagram without a pole at the order reported, bootstrap
         records that missed a mode, a residual that is not white (Ljung–Box, with
-        ``uncertainty``).
+        ``uncertainty``), a record identified as a free decay with a damping ratio near zero
+        that has not decayed by its last quarter (an ambient or forced record: pass
+        ``excitation="ambient"`` or ``inputs``).
 
     Notes
     -----
     The work runs with one BLAS (and OpenMP) thread, as the command does, by
     :func:`threadpoolctl.threadpool_limits`; the caller's limits are restored on return. The
     work is many small products and decompositions, which threads slow down.
+
+    References
+    ----------
+    J.-N. Juang and R. S. Pappa, "An eigensystem realization algorithm for modal parameter
+    identification and model reduction", *J. Guidance, Control, and Dynamics* 8(5), 620-627,
+    1985.
+
+    G. H. James III, T. G. Carne and J. P. Lauffer, "The Natural Excitation Technique (NExT)
+    for modal parameter extraction from operating structures", *Modal Analysis* 10(4),
+    260-277, 1995.
+
+    B. Peeters and G. De Roeck, "Reference-based stochastic subspace identification for
+    output-only modal analysis", *Mechanical Systems and Signal Processing* 13(6), 855-878,
+    1999.
+
+    J.-N. Juang, M. Phan, L. G. Horta and R. W. Longman, "Identification of observer/Kalman
+    filter Markov parameters: theory and experiments", *J. Guidance, Control, and Dynamics*
+    16(2), 320-329, 1993.
 
     Examples
     --------

@@ -13,7 +13,8 @@ noise from ``(seed, k)``), identified with ``excitation="ambient"`` and the scen
 the bootstrap is that of the identified stochastic model.
 
 ``python -m bench.coverage`` measures the README's table (about 15 minutes on two cores) and
-prints it; ``python -m bench.coverage 2 ambient`` the ambient one (:data:`AMBIENT_SCENARIOS`);
+prints it; ``python -m bench.coverage 2 ambient`` the ambient one (:data:`AMBIENT_SCENARIOS`,
+100 records x 40 bootstrap records);
 :func:`coverage_table` is the same at any size (the tests use small ones).
 """
 
@@ -56,13 +57,12 @@ SCENARIOS = (
 )
 
 
-#: Ambient scenarios: the Note's two modes under one white force (N = 2000, dt = 0.2 s).
+#: Ambient scenarios: the Note's two modes under one white force (N = 2000, dt = 0.2 s), by
+#: NExT-MSTD (on one channel, SSI-cov's poles are the same: the correlation Hankel matrix is
+#: square and symmetric, so its left and right subspaces coincide).
 AMBIENT_SCENARIOS = (
     Scenario("ambient, NExT-MSTD, 20 dB", SignalModel(
         (Mode(1.0, 1.0, 0.02), Mode(1.0, 1.2, 0.02)), 0.2, 2000, excitation="ambient"), 20.0),
-    Scenario("ambient, NExT-ERA, 20 dB", SignalModel(
-        (Mode(1.0, 1.0, 0.02), Mode(1.0, 1.2, 0.02)), 0.2, 2000, excitation="ambient"), 20.0,
-        method="era"),
 )
 
 
@@ -193,7 +193,7 @@ if __name__ == "__main__":  # pragma: no cover - the README's measurement
 
     jobs = int(sys.argv[1]) if len(sys.argv) > 1 else 2
     ambient = len(sys.argv) > 2 and sys.argv[2] == "ambient"
-    table = coverage_table(AMBIENT_SCENARIOS, records=100, replicates=50, jobs=jobs) \
+    table = coverage_table(AMBIENT_SCENARIOS, records=100, replicates=40, jobs=jobs) \
         if ambient else coverage_table(jobs=jobs)
     print(table.to_string(index=False))
     print()

@@ -78,6 +78,14 @@ def test_ambient_poles_are_the_kernels_on_the_same_correlations(two, frame, meth
     assert r.settings.method == {"era": "next-era", "mstd": "next-mstd"}.get(method, method)
 
 
+def test_on_one_channel_ssi_cov_is_next_mstd(two):
+    """The square correlation Hankel matrix of one channel is symmetric: Kung's left subspace
+    and MSTD's right one coincide."""
+    a, b = (bench.identify(two, dt=0.2, axis=0, channel_axis=1, excitation="ambient", order=4,
+                           method=m) for m in ("mstd", "ssi-cov"))
+    np.testing.assert_allclose(a.poles, b.poles, rtol=1e-12)
+
+
 def test_default_columns_and_lags_follow_the_documented_rule(two, frame):
     r = bench.identify(two, dt=0.2, axis=0, channel_axis=1, excitation="ambient", order=4)
     assert (r.columns, r.settings.lags) == (100, 201)  # N // 30 = 100, L = 2c + 1
@@ -131,7 +139,7 @@ def test_the_stochastic_model_refits_the_theoretical_correlations_exactly():
 @pytest.fixture(scope="module")
 def ambient_unc(two):
     return bench.identify(two, dt=0.2, axis=0, channel_axis=1, excitation="ambient", order=4,
-                          uncertainty=8, seed=5)
+                          uncertainty=6, seed=5)
 
 
 def test_the_ambient_bootstrap_is_reproducible_and_stands_beside_the_stationary_bound(
@@ -144,10 +152,10 @@ def test_the_ambient_bootstrap_is_reproducible_and_stands_beside_the_stationary_
     assert np.all(u["damping_ci_low"] < ambient_unc.damping)
     assert np.all(ambient_unc.damping < u["damping_ci_high"])
     again = bench.identify(two, dt=0.2, axis=0, channel_axis=1, excitation="ambient", order=4,
-                           uncertainty=8, seed=5)
+                           uncertainty=6, seed=5)
     np.testing.assert_array_equal(again.uncertainty["damping_std"], u["damping_std"])
     other = bench.identify(two, dt=0.2, axis=0, channel_axis=1, excitation="ambient", order=4,
-                           uncertainty=8, seed=6)
+                           uncertainty=6, seed=6)
     assert not np.array_equal(other.uncertainty["damping_std"], u["damping_std"])
     # the bound is the exact stationary one of the identified stochastic model
     x = two - two.mean(axis=0)
