@@ -62,9 +62,11 @@ def upper(z, dt):
 
 
 @pytest.mark.parametrize("method", ["era", "mstd", "ssi-cov", "ssi-dat"])
-@pytest.mark.parametrize("which", ["one channel", "three channels, one reference"])
+@pytest.mark.parametrize("which", ["one channel", "three channels, one reference",
+                                   "three channels, two references"])
 def test_ambient_poles_are_the_kernels_on_the_same_correlations(two, frame, method, which):
-    y, refs = (two, None) if which == "one channel" else (frame, [0])
+    y, refs = {"one channel": (two, None), "three channels, one reference": (frame, [0]),
+               "three channels, two references": (frame, [2, 0])}[which]
     c, lags = 30, 61
     r = bench.identify(y, dt=0.2, axis=0, channel_axis=1, excitation="ambient", method=method,
                        order=4, columns=c, lags=lags, references=refs)
@@ -92,7 +94,7 @@ def test_default_columns_and_lags_follow_the_documented_rule(two, frame):
     assert op.ambient_columns(100_000, 4, 1, 1, "next-mstd") == 120
     assert op.ambient_columns(500, 4, 1, 1, "next-mstd") == 20
     assert op.ambient_columns(500, 60, 3, 2, "ssi-cov") == 30  # c min(p, r) >= n
-    assert op.ambient_columns(500, 60, 3, 2, "next-era") == 60  # references stacked as outputs
+    assert op.ambient_columns(500, 60, 1, 1, "next-era") == 60
 
 
 def test_an_ambient_frame_gives_its_modes_and_shapes(frame):

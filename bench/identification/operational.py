@@ -7,12 +7,12 @@ output correlations with the reference channels at positive lags are a free resp
 functions at lags ``1 .. L`` (:func:`bench.kernels.ambient.correlations`, unbiased, by FFT) are
 identified as an impulse response whose channels are the ``p r`` (output, reference) pairs:
 
-* ``next-era`` / ``next-mstd`` (``method="era"`` / ``"mstd"``): ERA or MSTD on that sequence,
-  every order from one decomposition (:class:`bench.identification.StateSpaceModel`). With one
-  reference this is exactly the kernels' :func:`bench.kernels.ambient.next_era` /
-  ``next_mstd`` (block Hankel ``(L - c)`` block rows of ``p``, ``c + 1`` columns); with several,
-  the references' correlation functions are stacked as further outputs (block rows of ``p r``),
-  which has the same poles: each pair's function is a sum of the same damped exponentials.
+* ``next-era`` / ``next-mstd`` (``method="era"`` / ``"mstd"``): ERA or MSTD on that sequence.
+  With one reference, every order from one decomposition
+  (:class:`bench.identification.StateSpaceModel`), which is exactly the kernels'
+  :func:`bench.kernels.ambient.next_era` / ``next_mstd`` (block Hankel of ``L - c`` block rows
+  of ``p`` and ``c + 1`` columns); with several, the kernels' block form (``c + 1`` block
+  columns of ``r``), one call per order of a diagram.
 * ``ssi-cov`` and ``ssi-dat``: the kernels' covariance-driven and data-driven stochastic subspace
   identification (:func:`bench.kernels.ambient.from_correlations`,
   :func:`bench.kernels.ambient.ssi_dat`), one call per order of a diagram.
@@ -32,11 +32,11 @@ response with ``p q`` channels, as above.
 Defaults and why
 ----------------
 Correlations: ``c + 1`` block columns, ``c = min(120, max(20, N // 30))`` raised to the least
-the order needs (``c >= n`` for NExT, whose references are stacked as outputs; ``c min(p, r)
->= n`` for SSI), and ``L = 2 c + 1`` lags (:func:`bench.kernels.ambient.default_lags`: the
-Hankel matrix square, ``c + 1`` block rows and columns, Peeters and De Roeck's ``T_{1|i}`` with
-``i = c + 1``). The estimated correlation's error does not fall along the lags while the
-correlation itself decays, so its tail adds noise and no signal, and too few lags cover too
+the order needs (``c min(p, r) >= n``: block rows of ``p``, block columns of ``r``), and
+``L = 2 c + 1`` lags (:func:`bench.kernels.ambient.default_lags`: the Hankel matrix square,
+``c + 1`` block rows and columns, Peeters and De Roeck's ``T_{1|i}`` with ``i = c + 1``).
+The estimated correlation's error does not fall along the lags while the correlation itself
+decays, so its tail adds noise and no signal, and too few lags cover too
 little of the slowest mode's decay: the best ``c`` depends on the modes (measured with NExT-MSTD
 at order 4, 8 records each: the Note's two modes at 20 dB, N = 2000, best at c = 100 to 150;
 a three-output frame with a faster second mode at 30 dB, N = 3000, best at c = 40 to 60; this
@@ -112,8 +112,7 @@ def ambient_columns(samples: int, top: int, outputs: int, references: int,
                     method: str) -> int:
     """The default block columns ``c`` of the correlation Hankel matrix (module docstring)."""
     lo, hi = AMBIENT_COLUMNS
-    # NExT stacks the references as outputs (one column per lag), SSI has block columns of r
-    need = top if method.startswith("next") else _ceil(top, min(outputs, references))
+    need = _ceil(top, min(outputs, references))
     return int(max(need, min(hi, max(lo, samples // 30))))
 
 
@@ -166,9 +165,9 @@ def _inner(settings: Settings, method: str) -> Settings:
 # ------------------------------------------------------------------ ambient records
 
 
-def _ssi_realise(ys: np.ndarray, corr: np.ndarray, refs: tuple[int, ...], lags: int,
-                 method: str):
-    """A ``realise`` for the engine: every order's poles from the kernels' SSI-cov or SSI-dat.
+def _kernel_realise(ys: np.ndarray, corr: np.ndarray, refs: tuple[int, ...], lags: int,
+                    method: str):
+    """A ``realise`` for the engine: every order's poles from the kernel of ``method``.
 
     The shapes compared in the diagram are the residues fitted to the correlation sequence.
     """
@@ -180,8 +179,8 @@ def _ssi_realise(ys: np.ndarray, corr: np.ndarray, refs: tuple[int, ...], lags: 
 
         def at(n, shapes=False):
             if n not in cache:
-                est = (from_correlations(corr, c, n, ("ssi-cov",))["ssi-cov"]
-                       if method == "ssi-cov" else ssi_dat(ys, c, n, refs, lags))
+                est = (ssi_dat(ys, c, n, refs, lags) if method == "ssi-dat" else
+                       from_correlations(corr, c, n, (method,))[method])
                 cache[n] = est
             z = np.asarray(cache[n].poles, complex)
             if not shapes:
@@ -226,8 +225,8 @@ def identify_ambient(y: np.ndarray, dt: float, settings: Settings, progress=None
     r, lags, method = len(refs), settings.lags, settings.method
     corr = correlations(ys, lags, refs)  # (L + 1, p, r), units of ys squared
     seq = corr[1:].reshape(lags, p * r)
-    realise = None if method in ("next-era", "next-mstd") else \
-        _ssi_realise(ys, corr, refs, lags, method)
+    realise = None if method in ("next-era", "next-mstd") and r == 1 else \
+        _kernel_realise(ys, corr, refs, lags, method)
     inner = _inner(settings, {"next-era": "era", "next-mstd": "mstd"}.get(method, "era"))
     rec = identify_record(seq, dt, inner, progress, realise=realise, derived=True)
     with np.errstate(over="ignore"):  # a correlation beyond the float range is inf
@@ -325,7 +324,7 @@ def _reidentify_ambient(yb: np.ndarray, settings: Settings, refs, order: int) ->
     from .realization import batch_poles
 
     method, c, lags = settings.method, settings.columns, settings.lags
-    if method in ("next-era", "next-mstd"):
+    if method in ("next-era", "next-mstd") and len(refs) == 1:  # as the engine's realization
         corr = correlations(yb, lags, refs)
         seq = corr[:, 1:].reshape(len(yb), lags, -1)
         seq = seq / np.max(np.abs(seq), axis=(1, 2), keepdims=True)  # scale-free estimators
@@ -539,8 +538,8 @@ def run_settings(*, n_samp: int, p: int, names: tuple[str, ...], top: int, metho
             raise ParameterError.of("lags", f"at most samples - 1 = {n_samp - 1:,} for a record "
                                     f"of {n_samp:,} samples", shown(lags), value=lags)
         try:
-            if name.startswith("next"):
-                check_columns(lags, columns, top, p * r, 1, (name[5:],))
+            if name.startswith("next") and r == 1:
+                check_columns(lags, columns, top, p, 1, (name[5:],))
             else:
                 check_lag_columns(lags, columns, top, p, r, (name,))
             if name == "ssi-dat":
