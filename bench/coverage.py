@@ -131,7 +131,8 @@ def coverage_table(scenarios=SCENARIOS, records: int = 300, replicates: int = 20
     pandas.DataFrame
         One row per (scenario, quantity, mode): ``scenario``, ``quantity`` (frequency_hz or
         damping), ``mode``, ``coverage`` and its Monte Carlo standard error ``coverage_se``,
-        ``records`` (those whose mode was found), ``replicates``, ``confidence``, and
+        ``records`` (those whose mode was found), ``replicates``, ``confidence``,
+        ``intervals`` (records with a finite interval; one without counts as a miss), and
         ``width_ratio``: the mean half-width over ``t sqrt(1 + 1/B)`` times the records' own spread of the
         estimate (``t`` the interval's quantile; near 1 when the intervals are as wide as the
         estimator's scatter).
@@ -161,13 +162,16 @@ def coverage_table(scenarios=SCENARIOS, records: int = 300, replicates: int = 20
                 ok = np.isfinite(hit)
                 n = int(ok.sum())
                 c = float(hit[ok].mean()) if n else math.nan
-                spread = float(np.std(est[ok], ddof=1)) if n > 1 else math.nan
+                # a record whose interval is NaN (its mode not followed) counts as a miss, and
+                # stays out of the width and the scatter
+                fin = ok & np.isfinite(half) & np.isfinite(est)
+                spread = float(np.std(est[fin], ddof=1)) if fin.sum() > 1 else math.nan
                 rows.append({"scenario": sc.name, "quantity": name, "mode": m + 1,
                              "coverage": c, "coverage_se": math.sqrt(c * (1 - c) / n)
                              if n else math.nan, "records": n, "replicates": replicates,
-                             "confidence": confidence,
-                             "width_ratio": float(np.mean(half[ok])) / (q_t * spread)
-                             if n > 1 else math.nan})
+                             "confidence": confidence, "intervals": int(fin.sum()),
+                             "width_ratio": float(np.mean(half[fin])) / (q_t * spread)
+                             if fin.sum() > 1 else math.nan})
     return pd.DataFrame(rows)
 
 

@@ -448,3 +448,23 @@ def test_bad_ambient_and_forced_options_exit_2_with_one_message(frame_csv, tmp_p
     assert res.exit_code == 2, res.output
     assert needle in res.output and "Traceback" not in res.output, res.output
     assert not png.exists()
+
+
+def test_the_ambient_coverage_counts_what_the_ambient_intervals_hold():
+    from bench.coverage import Scenario, coverage_table
+
+    sig = SignalModel((Mode(1.0, 1.0, 0.03),), 0.2, 600, excitation="ambient")
+    table = coverage_table([Scenario("one", sig, 20.0, order=2)], records=3, replicates=4,
+                           seed=7)
+    hits = np.zeros(2)
+    sigma = sig.noise_sigma(20.0)[None]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IdentifyWarning)
+        for k in range(3):
+            y = ambient_records(sig, 7, [k], sigma)[0, 0]
+            u = bench.identify(y, dt=0.2, order=2, axis=0, channel_axis=1,
+                               excitation="ambient", uncertainty=4, seed=8 + k).uncertainty
+            hits += [u["frequency_ci_low"][0] <= sig.frequency_hz[0] <= u["frequency_ci_high"][0],
+                     u["damping_ci_low"][0] <= 0.03 <= u["damping_ci_high"][0]]
+    np.testing.assert_allclose(table.coverage.to_numpy(), hits / 3)
+    assert list(table.records) == [3, 3]
