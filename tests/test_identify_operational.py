@@ -169,6 +169,11 @@ def test_the_ambient_bootstrap_is_reproducible_and_stands_beside_the_stationary_
     # the bootstrap's noise model is in the document
     doc = ambient_unc.to_dict()["records"][0]["bootstrap"]
     assert doc["model"] == "ambient" and len(doc["intensity"]) == 2
+    # in the record's units, whatever its scale (a power of 2 apart: exactly)
+    big = bench.identify(two * 2.0**40, dt=0.2, axis=0, channel_axis=1, excitation="ambient",
+                         order=4, uncertainty=6, seed=5).to_dict()["records"][0]["bootstrap"]
+    np.testing.assert_array_equal(np.array(big["intensity"]), np.array(doc["intensity"]) * 2.0**80)
+    assert big["noise_var"]["ch1"] == doc["noise_var"]["ch1"] * 2.0**80
 
 
 def test_the_bootstrap_records_are_the_benchmarks_ambient_records_of_the_model():

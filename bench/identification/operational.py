@@ -243,6 +243,9 @@ def identify_ambient(y: np.ndarray, dt: float, settings: Settings, progress=None
     with np.errstate(over="ignore"):
         sv = np.asarray(rec.singular_values) * unit2
         sigma = np.ldexp(sigma, shift)
+        if unc is not None:  # the stochastic model's levels in the record's units
+            for key in ("intensity", "noise_var"):
+                unc["noise"][key] = [float(v) for v in np.ldexp(unc["noise"][key], 2 * shift)]
     spec = spectrum(y, dt, refs)
     return replace(rec, method=settings.method, samples=n_samp, residues=residues,
                    shapes=shapes, mpc=mpc_, mac=mac_, singular_values=sv, noise_sigma=sigma,
@@ -701,5 +704,5 @@ def forced_uncertainty(u, fitted, sigma, poles, residues, dt, order, settings: S
             progress("bootstrap", int(ks[-1]) + 1, reps)
     crb_d, crb_f = forced_crb(modes, residues[valid], u, sigma, dt)
     head = {"replicates": reps, "seed": seed, "confidence": settings.confidence,
-            "noise": {"model": "forced", "noise_sigma": [float(v) for v in sigma]}}
+            "noise": {"model": "forced"}}  # its level is the record's noise_sigma
     return bootstrap_figures(poles, valid, est, crb_d, crb_f, settings.confidence, head, notes)
