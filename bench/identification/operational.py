@@ -40,7 +40,8 @@ decays, so its tail adds noise and no signal, and too few lags cover too
 little of the slowest mode's decay: the best ``c`` depends on the modes (measured with NExT-MSTD
 at order 4, 8 records each: the Note's two modes at 20 dB, N = 2000, best at c = 100 to 150;
 a three-output frame with a faster second mode at 30 dB, N = 3000, best at c = 40 to 60; this
-rule's 66 and 100 are within 1.5 times the best RMS error in both). Pass ``columns`` (and
+rule's 66 and 100 had at most 1.7 and 2.0 times the best c's RMS error in a mode's frequency
+or damping). Pass ``columns`` (and
 ``lags``) where the correlation time is known: ``L`` of about one to two correlation times
 ``1 / (zeta w dt)`` of the slowest mode. Markov parameters: ``K = min(N // 2, 2 c' + 2)``
 of them with ``c' = min(400, max(50, N // 10))``, raised to what the order needs; OKID's
