@@ -341,6 +341,31 @@ def test_a_noisy_hammer_test_stays_within_its_bound_and_its_bootstrap_measures_i
     assert np.all(np.abs(np.mean(est, axis=0) - np.r_[HAMMER_F, HAMMER_Z]) < 4 * spread)
 
 
+def test_an_unstable_okid_observer_is_one_message_naming_the_estimator(hammer, tmp_path,
+                                                                      monkeypatch):
+    """Markov parameters growing without bound (OKID's observer unstable, as on a measured
+    hammer test's long noisy tail) are refused, naming the estimator and the way out."""
+    dt, u, y = hammer
+
+    def growing(u, y, settings):
+        k = np.arange(settings.lags)[:, None, None]
+        return np.broadcast_to(1.1**k, (settings.lags, y.shape[1], u.shape[1])).copy()
+
+    monkeypatch.setattr(op, "markov_parameters", growing)
+    with pytest.raises(ValueError, match="OKID's observer fitted to this record is unstable") \
+            as info:
+        bench.identify(np.column_stack([u, y]), dt=dt, axis=0, channel_axis=1, inputs=[0],
+                       order=4)
+    assert info.value.name == "markov"
+    path = tmp_path / "hit.csv"
+    np.savetxt(path, np.column_stack([u, y]), delimiter=",", header="F,a,b", comments="")
+    res = runner.invoke(app, ["identify", str(path), "--dt", str(dt), "--input", "F",
+                              "--order", "4"])
+    assert res.exit_code == 2 and "--markov 'okid': OKID's observer fitted to this record " \
+        "is unstable" in res.output and "--markov fir" in res.output, res.output
+    assert op._growth(np.ones((40, 1, 1))) == 1.0
+
+
 def test_a_base_excited_record_from_an_unknown_state_is_recovered_exactly():
     dt = 0.02
     phi = np.array([[1.0, 0.7], [0.4, -1.0], [0.8, 0.3]])

@@ -100,6 +100,10 @@ MARKOV_METHODS = ("okid", "fir")
 AMBIENT_COLUMNS = (20, 120)
 #: Default ERA/MSTD columns on Markov parameters: ``N // 10`` within these bounds.
 FORCED_COLUMNS = (50, 400)
+#: Markov parameters whose last quarter exceeds their first by more than this come from an
+#: unstable identified observer (OKID on a record its input hardly excites, e.g. a hammer hit
+#: in a long record of noise): refused, naming the estimator.
+MAX_GROWTH = 1e6
 #: Floor of the measurement-noise variance of the stochastic model, relative to the channel's
 #: variance (the bound needs it positive).
 NOISE_FLOOR = 1e-6
@@ -403,6 +407,13 @@ def identify_forced(yall: np.ndarray, dt: float, settings: Settings,
             "inputs", f"the input channel(s) do not excite the record's {settings.lags:,} "
             f"Markov parameters ({settings.markov}: the input is zero, or not persistently "
             "exciting of that order); pick the measured force or base motion, or fewer lags")
+    growth = _growth(h)
+    if growth > MAX_GROWTH:
+        raise ParameterError.of(
+            "markov", f"OKID's observer fitted to this record is unstable: its Markov "
+            f"parameters grow by a factor {growth:.3g} over the {settings.lags:,} asked for; "
+            "pass markov='fir' (--markov fir) for a record from rest such as a hammer test, "
+            "or more observer lags", repr(settings.markov), value=settings.markov)
     seq = h[1:].reshape(settings.lags - 1, p * q)
     inner = _inner(settings, settings.method)
     rec = identify_record(seq, dt, inner, progress, derived=True)
@@ -431,6 +442,15 @@ def identify_forced(yall: np.ndarray, dt: float, settings: Settings,
                              "observer": settings.observer if settings.markov == "okid"
                              else None, "columns": settings.columns,
                              "feedthrough": (h[0] * unit).tolist()})
+
+
+def _growth(h: np.ndarray) -> float:
+    """How much the Markov parameters' last quarter exceeds their first (past ``h_0``)."""
+    k = len(h)
+    head = np.max(np.abs(h[1:max(2, k // 4)]), initial=0.0)
+    tail = np.max(np.abs(h[-max(1, k // 4):]), initial=0.0)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return float(tail / head) if head > 0 else 0.0
 
 
 def _forced_response(h: np.ndarray, u: np.ndarray) -> np.ndarray:
