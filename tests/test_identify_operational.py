@@ -498,3 +498,21 @@ def test_the_ambient_coverage_counts_what_the_ambient_intervals_hold():
                      u["damping_ci_low"][0] <= 0.03 <= u["damping_ci_high"][0]]
     np.testing.assert_allclose(table.coverage.to_numpy(), hits / 3)
     assert list(table.records) == [3, 3]
+
+
+def test_an_ambient_record_near_the_float_range_gives_the_same_modes(two):
+    """The correlations square the record: it is scaled by a power of 2 first (exactly), and
+    the results come back in its units, inf where beyond the float range (2.0**k overflowed)."""
+    base = bench.identify(two, dt=0.2, axis=0, channel_axis=1, excitation="ambient", order=4)
+    for k in (600, -600):
+        r = bench.identify(two * 2.0**k, dt=0.2, axis=0, channel_axis=1, excitation="ambient",
+                           order=4)
+        np.testing.assert_array_equal(r.poles, base.poles)
+        np.testing.assert_array_equal(r.noise_sigma, base.noise_sigma * 2.0**k)
+
+
+def test_a_record_too_short_for_the_order_at_the_default_lags_is_named_as_the_record():
+    y = np.random.default_rng(1).standard_normal(300)
+    with pytest.raises(ValueError, match="300 samples of 1 channel") as info:
+        bench.identify(y, dt=0.1, excitation="ambient", orders=range(2, 202, 2))
+    assert info.value.name == "y"
