@@ -7,8 +7,15 @@ colouring of the project's unit draw of realisation ``k``
 record's stream). An interval *covers* when it holds the true value of its mode; the coverage
 of ``R`` records has the binomial Monte Carlo standard error ``sqrt(c (1 - c) / R)``.
 
+Ambient scenarios (``signal.excitation == "ambient"``): record ``k`` is the benchmark's ambient
+record of realisation ``k`` (:func:`bench.signals.ambient_records`: state draws and measurement
+noise from ``(seed, k)``), identified with ``excitation="ambient"`` and the scenario's method;
+the bootstrap is that of the identified stochastic model.
+
 ``python -m bench.coverage`` measures the README's table (about 15 minutes on two cores) and
-prints it; :func:`coverage_table` is the same at any size (the tests use small ones).
+prints it; ``python -m bench.coverage 2 ambient`` the ambient one (:data:`AMBIENT_SCENARIOS`,
+100 records x 40 bootstrap records);
+:func:`coverage_table` is the same at any size (the tests use small ones).
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ class Scenario:
     noise: NoiseModel = WHITE
     bootstrap_noise: str = "ar"
     order: int = 4
+    method: str = "mstd"
 
 
 def _two_modes(samples: int = 400) -> SignalModel:
@@ -49,6 +57,15 @@ SCENARIOS = (
 )
 
 
+#: Ambient scenarios: the Note's two modes under one white force (N = 2000, dt = 0.2 s), by
+#: NExT-MSTD (on one channel, SSI-cov's poles are the same: the correlation Hankel matrix is
+#: square and symmetric, so its left and right subspaces coincide).
+AMBIENT_SCENARIOS = (
+    Scenario("ambient, NExT-MSTD, 20 dB", SignalModel(
+        (Mode(1.0, 1.0, 0.02), Mode(1.0, 1.2, 0.02)), 0.2, 2000, excitation="ambient"), 20.0),
+)
+
+
 def _records(scenario: Scenario, ks: np.ndarray, replicates: int, seed: int,
              confidence: float) -> np.ndarray:
     """Per record of ``ks``: (covers, half-width, estimate) x (frequency, damping) x mode."""
@@ -58,17 +75,29 @@ def _records(scenario: Scenario, ks: np.ndarray, replicates: int, seed: int,
     from .signals import standard_noise
 
     sig = scenario.signal
-    clean = sig.clean()
-    sigma = sig.noise_sigma(scenario.snr_db)
     truth = (sig.frequency_hz, sig.damping)
     out = np.full((len(ks), 3, 2, len(sig.modes)), np.nan)
+    if sig.is_ambient:
+        from .signals import ambient_records
+
+        sigma = sig.noise_sigma(scenario.snr_db)[None]
+    else:
+        clean = sig.clean()
+        sigma = sig.noise_sigma(scenario.snr_db)
     for j, k in enumerate(ks):
-        e = scenario.noise.colour(standard_noise(seed, [k], sig.samples)[0])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", IdentifyWarning)
-            r = identify(clean + sigma * e, dt=sig.dt, order=scenario.order,
-                         uncertainty=replicates, seed=seed + 1 + int(k), confidence=confidence,
-                         noise=scenario.bootstrap_noise)
+            if sig.is_ambient:
+                y = ambient_records(sig, seed, [k], sigma)[0, 0]
+                r = identify(y, dt=sig.dt, order=scenario.order, axis=0, channel_axis=1,
+                             excitation="ambient", method=scenario.method,
+                             uncertainty=replicates, seed=seed + 1 + int(k),
+                             confidence=confidence)
+            else:
+                e = scenario.noise.colour(standard_noise(seed, [k], sig.samples)[0])
+                r = identify(clean + sigma * e, dt=sig.dt, order=scenario.order,
+                             uncertainty=replicates, seed=seed + 1 + int(k),
+                             confidence=confidence, noise=scenario.bootstrap_noise)
         u = r.uncertainty
         for q, name in enumerate(("frequency", "damping")):
             low, high = u[f"{name}_ci_low"], u[f"{name}_ci_high"]
@@ -102,7 +131,8 @@ def coverage_table(scenarios=SCENARIOS, records: int = 300, replicates: int = 20
     pandas.DataFrame
         One row per (scenario, quantity, mode): ``scenario``, ``quantity`` (frequency_hz or
         damping), ``mode``, ``coverage`` and its Monte Carlo standard error ``coverage_se``,
-        ``records`` (those whose mode was found), ``replicates``, ``confidence``, and
+        ``records`` (those whose mode was found), ``replicates``, ``confidence``,
+        ``intervals`` (records with a finite interval; one without counts as a miss), and
         ``width_ratio``: the mean half-width over ``t sqrt(1 + 1/B)`` times the records' own spread of the
         estimate (``t`` the interval's quantile; near 1 when the intervals are as wide as the
         estimator's scatter).
@@ -132,13 +162,16 @@ def coverage_table(scenarios=SCENARIOS, records: int = 300, replicates: int = 20
                 ok = np.isfinite(hit)
                 n = int(ok.sum())
                 c = float(hit[ok].mean()) if n else math.nan
-                spread = float(np.std(est[ok], ddof=1)) if n > 1 else math.nan
+                # a record whose interval is NaN (its mode not followed) counts as a miss, and
+                # stays out of the width and the scatter
+                fin = ok & np.isfinite(half) & np.isfinite(est)
+                spread = float(np.std(est[fin], ddof=1)) if fin.sum() > 1 else math.nan
                 rows.append({"scenario": sc.name, "quantity": name, "mode": m + 1,
                              "coverage": c, "coverage_se": math.sqrt(c * (1 - c) / n)
                              if n else math.nan, "records": n, "replicates": replicates,
-                             "confidence": confidence,
-                             "width_ratio": float(np.mean(half[ok])) / (q_t * spread)
-                             if n > 1 else math.nan})
+                             "confidence": confidence, "intervals": int(fin.sum()),
+                             "width_ratio": float(np.mean(half[fin])) / (q_t * spread)
+                             if fin.sum() > 1 else math.nan})
     return pd.DataFrame(rows)
 
 
@@ -163,7 +196,9 @@ if __name__ == "__main__":  # pragma: no cover - the README's measurement
     import sys
 
     jobs = int(sys.argv[1]) if len(sys.argv) > 1 else 2
-    table = coverage_table(jobs=jobs)
+    ambient = len(sys.argv) > 2 and sys.argv[2] == "ambient"
+    table = coverage_table(AMBIENT_SCENARIOS, records=100, replicates=40, jobs=jobs) \
+        if ambient else coverage_table(jobs=jobs)
     print(table.to_string(index=False))
     print()
     print(markdown(table))

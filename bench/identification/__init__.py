@@ -20,10 +20,14 @@
     is :func:`bench.crb.residue_crb`).
 :mod:`.engine`
     One record end to end (:func:`identify_record`), the stages composed.
+:mod:`.operational`
+    Ambient records (their correlation functions: NExT-ERA/MSTD, SSI-cov, SSI-dat) and forced
+    records (their Markov parameters by OKID or least squares) made the impulse-like sequence
+    the engine identifies; the stochastic model's bootstrap and the bounds of both.
 
 The public entry point is :func:`bench.identify` (:mod:`bench.api`); the command is
-``mstd-bench identify``. Dependencies point one way: engine -> traps, bootstrap -> reporting
--> stabilisation -> shapes, realization -> :mod:`bench.kernels`, records.
+``mstd-bench identify``. Dependencies point one way: operational -> engine -> traps, bootstrap
+-> reporting -> stabilisation -> shapes, realization -> :mod:`bench.kernels`, records.
 """
 
 from .bootstrap import NOISE_MODELS, interval_summary, residual_noise

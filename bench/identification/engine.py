@@ -49,6 +49,10 @@ OFFSET_RATIO = 0.25
 UNEXPLAINED_RATIO = 0.1
 
 
+#: A record does not decay when its last quarter's RMS is at least its first's over this ratio,
+#: and a mode's damping is near zero below this: a free decay identified so looks like an
+#: ambient or forced record.
+FLAT_RATIO, NEAR_ZERO_DAMPING = 1.5, 0.005
 #: The data pass untouched inside this peak range, else they are scaled by a power of 2.
 _PEAK_RANGE = (2.0**-100, 2.0**100)
 
@@ -82,6 +86,15 @@ class Settings:
     confidence: float = 0.95
     detrend: str = "none"
     noise: str = "ar"  # the bootstrap's and the bound's noise model: see residual_noise
+    # ambient and forced records (bench.identification.operational): the record family, the
+    # reference channels, the lag count (correlations) or Markov parameter count, the input
+    # channels, how the Markov parameters are estimated and OKID's observer lags
+    excitation: str = "impulse"
+    references: tuple[int, ...] | None = None
+    lags: int | None = None
+    inputs: tuple[int, ...] = ()
+    markov: str = "okid"
+    observer: int | None = None
 
 
 @dataclass(frozen=True)
@@ -117,12 +130,22 @@ class RecordResult:
     uncertainty: dict | None = None
     warnings: tuple[str, ...] = ()
     mode_order: np.ndarray | None = None  # per mode, the order its pole is taken at
+    #: ambient records: ``frequency_hz`` and ``first`` singular value of the output spectral
+    #: density matrix (drawn beside the diagram), and the identified stochastic model
+    spectrum: dict | None = None
+    #: ambient and forced records: how the impulse-like sequence was made (references, lags,
+    #: inputs, Markov estimator, feed-through)
+    sequence: dict | None = None
 
 
-def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None) -> RecordResult:
+def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None, *,
+                    realise=None, derived: bool = False) -> RecordResult:
     """Identify one record (shape (N, p), finite, real), as the module docstring describes.
 
     ``progress(stage, done, total)`` is called during long stages (the bootstrap).
+    ``realise(y, settings)`` replaces :func:`poles_by_method` (the SSI estimators of ambient
+    records); ``derived`` marks ``y`` as a sequence made from the record (correlation
+    functions, Markov parameters), where an offset or a flat envelope means nothing.
     """
     y = np.asarray(y, float)
     n_samp, p = y.shape
@@ -138,7 +161,7 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
     top = max(settings.orders) if settings.orders else settings.order
     if peak == 0:
         notes.append("the record is zero everywhere: no mode")
-    at, sv, rank = poles_by_method(y, settings)
+    at, sv, rank = (realise or poles_by_method)(y, settings)
     if rank is not None and rank < top and peak > 0:
         notes.append(f"only {rank} singular value(s) of the Hankel matrix lie above its rounding "
                      f"floor: the data hold at most {rank} pole(s) (a constant, an impulse or "
@@ -189,14 +212,19 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None)
     energy = np.full(m_count, np.nan)
     ok = np.isfinite(poles)
     energy[ok] = mode_energy(poles[ok], resid[ok], sigma, dt, n_samp)
-    if settings.detrend == "none" and peak > 0 and (stab is None or settings.order is not None):
+    if settings.detrend == "none" and peak > 0 and not derived and (
+            stab is None or settings.order is not None):
         # (a diagram's own choice of order already has room for an offset's pole)
         notes += offset_notes(fit["z"], raw_mean, raw_std, n_samp,
                               np.mean(y - fit["fitted"], axis=0) * unit)
     mode_order = np.full(m_count, order) if picks is None else picks["order"]
-    if peak > 0 and m_count:
-        notes += trap_notes(y, dt, settings, poles, shapes, mpc(shapes), fit["z"], mode_order,
-                            resid, sigma)
+    if not derived and peak > 0:
+        # the traps are those of a measured free decay, not of a record's correlation
+        # functions or Markov parameters
+        if m_count:
+            notes += trap_notes(y, dt, settings, poles, shapes, mpc(shapes), fit["z"],
+                                mode_order, resid, sigma)
+        notes += stationary_notes(y, damp, freq, dt)
     unc = None
     if settings.uncertainty and ok.any():
         unc = record_uncertainty(fit["fitted"], sigma, poles, resid, dt, settings,
@@ -258,3 +286,29 @@ def offset_notes(z, mean, std, n_samp, unexplained=None) -> list[str]:
                    "itself), or detrend (mean) if it is a sensor's offset (detrending also "
                    "removes a decay's own mean, which costs a slow mode)")
     return out
+
+
+def stationary_notes(y: np.ndarray, damping: np.ndarray, frequency_hz: np.ndarray,
+                     dt: float) -> list[str]:
+    """A warning when a record identified as a free decay looks stationary and a damping is near 0.
+
+    A free decay's envelope falls; a record whose last quarter's RMS is at least its first's
+    over :data:`FLAT_RATIO`, identified with a damping ratio below :data:`NEAR_ZERO_DAMPING`,
+    is most likely an ambient or forced response, whose damping a free-decay fit does not
+    measure (a truly undamped free decay gets the hint too: it says what to do if the record
+    is not one).
+    """
+    n_samp = y.shape[0]
+    d = np.asarray(damping, float)
+    if n_samp < 64 or not np.isfinite(d).any() or np.nanmin(d) >= NEAR_ZERO_DAMPING:
+        return []
+    quarters = np.array_split(y - y.mean(axis=0), 4)
+    first, last = (float(np.sqrt(np.mean(q * q))) for q in (quarters[0], quarters[-1]))
+    if first <= 0 or last < first / FLAT_RATIO:
+        return []
+    m = int(np.nanargmin(d))
+    return [f"mode {m + 1} ({frequency_hz[m]:.5g} Hz) has damping {d[m]:.3g} while the record "
+            f"does not decay (RMS of its last quarter {last / first:.2f} times its first's): "
+            "it looks stationary, not a free decay; if it is the response to unmeasured "
+            "forces, identify it with --excitation ambient (excitation='ambient'), and if the "
+            "force was measured, with --input NAME (inputs=[...])"]
