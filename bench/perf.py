@@ -627,8 +627,10 @@ def report(table: pd.DataFrame, grid: str, quick: bool) -> list[str]:
     for r in table[table.section == "identify"].itertuples():
         peak = (f", peak {r.peak_rss_mib:.0f} MiB" if getattr(r, "peak_rss_mib", np.nan)
                 == getattr(r, "peak_rss_mib", np.nan) else "")
+        orders = (f"orders {HOUR_ORDERS}" if "orders" in str(r.command)
+                  else f"order {int(r.order)}")
         lines.append(f"identify ({r.variant}): {int(r.samples):,} samples x {int(r.channels)} "
-                     f"channel(s), order {int(r.order)}: {r.seconds:.2f} s{peak}")
+                     f"channel(s), {orders}: {r.seconds:.2f} s{peak}")
     for r in table[table.section == "startup"].itertuples():
         lines.append(f"mstd-bench {r.variant}: {r.seconds:.2f} s, "
                      f"{r.beyond_interpreter_seconds:.2f} s beyond the interpreter's start")
@@ -691,7 +693,7 @@ with open(out, "w") as f:
 
 def identify_speed(samples: tuple[int, ...] = (10_000, 100_000), channels: tuple[int, ...] = (1, 3),
                    order: int = 8, repeats: int = 3, log: Callable[[str], None] = lambda _: None,
-                   workdir: Path | None = None) -> list[dict]:
+                   workdir: Path | None = None, hour: bool = False) -> list[dict]:
     """Time and peak memory of identifying a long record, by the command and by the function.
 
     For each record length and channel count a synthetic free decay (modes at 5, 12 and 31 Hz,
@@ -701,7 +703,10 @@ def identify_speed(samples: tuple[int, ...] = (10_000, 100_000), channels: tuple
     a fresh Python process, wall time from start to exit (start-up, imports, reading,
     identification and printing) and the process's peak resident memory. ``function``:
     :func:`bench.identify` on the array in this process (one BLAS thread, as the command), the
-    median of ``repeats`` calls. Nothing here is asserted by a test.
+    median of ``repeats`` calls. With ``hour``, also an hour of 100 Hz data on 10 channels
+    (:data:`HOUR_SAMPLES` x :data:`HOUR_CHANNELS`, five modes) identified with a stabilisation
+    diagram of orders :data:`HOUR_ORDERS` (``order`` in its rows is the diagram's highest).
+    Nothing here is asserted by a test.
 
     Returns
     -------
@@ -710,12 +715,8 @@ def identify_speed(samples: tuple[int, ...] = (10_000, 100_000), channels: tuple
         ``columns``, ``seconds`` (median) with ``seconds_min`` / ``seconds_max``, ``repeats``,
         ``peak_rss_mib`` (command only) and ``command``.
     """
-    import shlex
     import tempfile
 
-    from threadpoolctl import threadpool_limits
-
-    from .api import identify
     from .identification import default_columns
     from .signals import Mode, SignalModel
 
@@ -733,35 +734,76 @@ def identify_speed(samples: tuple[int, ...] = (10_000, 100_000), channels: tuple
                 y = model.clean()[:, None] * shape + 0.01 * np.random.default_rng(
                     [2026, n, p]).standard_normal((n, p))
                 rec = tmp / f"record_{n}x{p}.npy"
-                np.save(rec, y)
-                args = ["identify", str(rec), "--dt", "0.001", "--order", str(order)]
-                cmd = shlex.join(["mstd-bench", *args])
-                times, peaks = [], []
-                for k in range(repeats):
-                    log(f"identify: {cmd} ({k + 1}/{repeats}) ...")
-                    out = tmp / "rss.txt"
-                    t0 = time.perf_counter()
-                    subprocess.run([sys.executable, "-c", _IDENTIFY_SCRIPT, str(out), *args],
-                                   check=True, capture_output=True)
-                    times.append(time.perf_counter() - t0)
-                    peaks.append(int(out.read_text()) / 1024.0)
                 base = {"section": "identify", "samples": n, "channels": p, "order": order,
                         "columns": default_columns(n, order), "repeats": repeats}
-                rows.append({**base, "variant": "command", "seconds": float(np.median(times)),
-                             "seconds_min": float(min(times)), "seconds_max": float(max(times)),
-                             "peak_rss_mib": float(max(peaks)), "command": cmd})
-                times = []
-                with threadpool_limits(1):
-                    for _ in range(repeats):
-                        t0 = time.perf_counter()
-                        identify(y, dt=1e-3, order=order, axis=0, channel_axis=1)
-                        times.append(time.perf_counter() - t0)
-                rows.append({**base, "variant": "function", "seconds": float(np.median(times)),
-                             "seconds_min": float(min(times)), "seconds_max": float(max(times)),
-                             "peak_rss_mib": np.nan,
-                             "command": f"bench.identify(y, dt=1e-3, order={order}, axis=0, "
-                                        "channel_axis=1)"})
+                rows += _time_identify(y, rec, ["--dt", "0.001", "--order", str(order)],
+                                       {"dt": 1e-3, "order": order}, base, repeats, log)
+        rows += _hour_record(tmp, repeats, log) if hour else []
     return rows
+
+
+def _time_identify(y: np.ndarray, rec: Path, options: list[str], kwargs: dict, base: dict,
+                   repeats: int, log: Callable[[str], None]) -> list[dict]:
+    """The command on ``rec`` (``y`` saved) in fresh processes and the function on ``y``: rows."""
+    import shlex
+
+    from threadpoolctl import threadpool_limits
+
+    from .api import identify
+
+    np.save(rec, y)
+    args = ["identify", str(rec), *options]
+    cmd = shlex.join(["mstd-bench", *args])
+    times, peaks = [], []
+    for k in range(repeats):
+        log(f"identify: {cmd} ({k + 1}/{repeats}) ...")
+        out = rec.with_suffix(".rss")
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", _IDENTIFY_SCRIPT, str(out), *args],
+                       check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+        peaks.append(int(out.read_text()) / 1024.0)
+    rows = [{**base, "variant": "command", "seconds": float(np.median(times)),
+             "seconds_min": float(min(times)), "seconds_max": float(max(times)),
+             "peak_rss_mib": float(max(peaks)), "command": cmd}]
+    times = []
+    with threadpool_limits(1):
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            identify(y, axis=0, channel_axis=1, **kwargs)
+            times.append(time.perf_counter() - t0)
+    shown = ", ".join(f"{k}={v!r}" for k, v in kwargs.items())
+    rows.append({**base, "variant": "function", "seconds": float(np.median(times)),
+                 "seconds_min": float(min(times)), "seconds_max": float(max(times)),
+                 "peak_rss_mib": np.nan,
+                 "command": f"bench.identify(y, {shown}, axis=0, channel_axis=1)"})
+    return rows
+
+
+#: The long record of :func:`identify_speed`'s ``hour`` case: an hour at 100 Hz on 10 channels,
+#: identified with a stabilisation diagram of these orders.
+HOUR_SAMPLES, HOUR_CHANNELS, HOUR_DT, HOUR_ORDERS = 360_000, 10, 0.01, "2:60:2"
+
+
+def _hour_record(tmp: Path, repeats: int, log: Callable[[str], None]) -> list[dict]:
+    """An hour of 100 Hz data on 10 channels (five modes, 1 % noise) through a diagram 2..60."""
+    from .identification import default_columns
+    from .signals import Mode, SignalModel
+
+    n, p = HOUR_SAMPLES, HOUR_CHANNELS
+    modes = (Mode(1.0, 1.2, 0.01), Mode(0.8, 3.4, 0.015), Mode(0.6, 7.9, 0.01),
+             Mode(0.5, 13.1, 0.02), Mode(0.4, 21.7, 0.012))
+    rng = np.random.default_rng([2026, n, p])
+    shapes = rng.uniform(-1.0, 1.0, (len(modes), p))
+    y = sum(SignalModel((m,), HOUR_DT, n, "Hz").clean()[:, None] * shapes[k]
+            for k, m in enumerate(modes))
+    y = y + 0.01 * rng.standard_normal((n, p))
+    top = int(HOUR_ORDERS.split(":")[1])
+    base = {"section": "identify", "samples": n, "channels": p, "order": top,
+            "columns": default_columns(n, top), "repeats": repeats}
+    return _time_identify(y, tmp / f"record_{n}x{p}.npy",
+                          ["--dt", str(HOUR_DT), "--orders", HOUR_ORDERS],
+                          {"dt": HOUR_DT, "orders": range(2, top + 1, 2)}, base, repeats, log)
 
 
 def benchmark(config: Config, name: str, out: Path | None, *, quick: bool = False,
@@ -819,7 +861,8 @@ def benchmark(config: Config, name: str, out: Path | None, *, quick: bool = Fals
     rows += ambient(_ambient_grid(load_config(shipped("ambient")), quick), log, repeats=rounds,
                     min_seconds=0.0 if quick else 10.0, peer_records=2 if quick else 10)
     rows += identify_speed(samples=(10_000,) if quick else (10_000, 100_000),
-                           channels=(1,) if quick else (1, 3), repeats=1 if quick else 5, log=log)
+                           channels=(1,) if quick else (1, 3), repeats=1 if quick else 5, log=log,
+                           hour=not quick)
     rows += startup(3 if quick else 7, log)
     counts = (100, 1000) if quick else (1000, 100_000)
     rows += memory(cfg, counts, log)
