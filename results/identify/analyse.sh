@@ -22,13 +22,8 @@ mstd-bench identify "${hammer[@]}" --format csv > $real/hammer_modes.csv
 forced=($real/hammer.lvm --channels F,m_1,m_2 --input F --markov fir --detrend mean
         --stop 8192 --orders 2:40:2)
 slab=($real/slab.csv --channels z --excitation ambient --orders 2:40:2)
-if mstd-bench identify --help | grep -q -- --excitation; then
-  mstd-bench identify "${forced[@]}" > $real/hammer_forced.txt
-  mstd-bench identify "${forced[@]}" --format csv > $real/hammer_forced_modes.csv
-  mstd-bench identify "${slab[@]}" --plot $real/slab.png > $real/slab.txt
-  mstd-bench identify "${slab[@]}" --format csv > $real/slab_modes.csv
-else
-  echo "analyse.sh: this mstd-bench has no --excitation or --input;" \
-       "hammer_forced and slab not identified" >&2
-fi
+mstd-bench identify "${forced[@]}" > $real/hammer_forced.txt
+mstd-bench identify "${forced[@]}" --format csv > $real/hammer_forced_modes.csv
+mstd-bench identify "${slab[@]}" --plot $real/slab.png > $real/slab.txt
+mstd-bench identify "${slab[@]}" --format csv > $real/slab_modes.csv
 python $real/compare.py
