@@ -328,8 +328,17 @@ def test_a_noisy_hammer_test_stays_within_its_bound_and_its_bootstrap_measures_i
     est, first = [], None
     for k in range(12):
         noisy = y + sigma * np.random.default_rng([7, k]).standard_normal(y.shape)
-        r = bench.identify(np.column_stack([u, noisy]), dt=dt, axis=0, channel_axis=1,
-                           inputs=[0], order=4, uncertainty=16 if k == 0 else 0)
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            r = bench.identify(np.column_stack([u, noisy]), dt=dt, axis=0, channel_axis=1,
+                               inputs=[0], order=4, uncertainty=16 if k == 0 else 0)
+        if k == 0:
+            # OKID-MSTD is 3 to 6 times the bound here: the estimator-limited flags and their
+            # warning say so
+            limited = [w for w in seen if "the estimator, not the data" in str(w.message)]
+            flags = np.r_[r.uncertainty["frequency_estimator_limited"],
+                          r.uncertainty["damping_estimator_limited"]]
+            assert flags.any() and len(limited) == 1
         first = first or r
         est.append(np.r_[r.frequency_hz, r.damping])
     spread = np.std(est, axis=0, ddof=1)
