@@ -201,6 +201,19 @@ def test_a_raw_ambient_record_identified_as_a_free_decay_is_warned_about(two):
         bench.identify(sig.clean(), dt=sig.dt, order=4)  # a free decay: no warning
 
 
+def test_a_lightly_damped_free_decay_that_barely_decays_is_not_called_stationary():
+    # 0.1 % and 0.06 % damping over 10 s: the last quarter's RMS is 0.91 of the first's, but
+    # the two modes explain the record to 1e-4 of its RMS (a raw ambient record: 0.8 or more)
+    t = np.arange(1000) * 0.01
+    w = 2 * np.pi * 2.0
+    y = np.exp(-0.001 * w * t) * (np.cos(w * t) + 0.5 * np.cos(2 * np.pi * 3.3 * t))
+    y += 1e-4 * np.random.default_rng(5).standard_normal(len(t))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", IdentifyWarning)
+        r = bench.identify(y, dt=0.01, order=4)
+    np.testing.assert_allclose(r.damping, [0.001, 0.001 * 2.0 / 3.3], rtol=1e-3)
+
+
 # ------------------------------------------------------------------ the command, ambient
 
 

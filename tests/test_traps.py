@@ -66,6 +66,27 @@ def test_a_feed_through_sample_zero_is_warned_about():
     assert np.abs(r_1.damping - [0.02, 0.01]).max() < np.abs(r_d.damping - [0.02, 0.01]).max()
 
 
+def test_sample_zero_is_not_called_a_feed_through_when_the_order_leaves_modes_out():
+    # three modes with four channels, each starting at its own phase, fitted at order 2: the
+    # residual is the two modes left out, largest at the start, so sample 0 is far off the fit
+    # in standard errors of a white residual, but no farther than the samples after it
+    rng = np.random.default_rng(3)
+    t = np.arange(3000) * 0.02
+    y = np.zeros((len(t), 4))
+    for (f, z, ph), shape in zip([(1.0, 0.01, 0.5), (2.3, 0.02, 1.0), (3.9, 0.015, 2.0)],
+                                 rng.standard_normal((3, 4)), strict=True):
+        w = 2 * np.pi * f
+        y += np.outer(np.exp(-z * w * t) * np.sin(w * np.sqrt(1 - z * z) * t + ph), shape)
+    y += 0.01 * rng.standard_normal(y.shape)
+    _, notes = _notes(y, dt=0.02, axis=0, channel_axis=1, order=2)
+    assert not [n for n in notes if "sample 0" in n]
+    # the same record with a direct term on sample 0 of channel 2, at the right order
+    y[0, 1] += 0.5
+    _, notes = _notes(y, dt=0.02, axis=0, channel_axis=1, order=6)
+    hit = [n for n in notes if "sample 0" in n]
+    assert len(hit) == 1 and "channel 2" in hit[0]
+
+
 def test_a_harmonic_of_another_mode_is_warned_about():
     t = np.arange(3000) * DT
     w = 2 * np.pi * 3.74

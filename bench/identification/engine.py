@@ -51,8 +51,10 @@ UNEXPLAINED_RATIO = 0.1
 
 #: A record does not decay when its last quarter's RMS is at least its first's over this ratio,
 #: and a mode's damping is near zero below this: a free decay identified so looks like an
-#: ambient or forced record.
-FLAT_RATIO, NEAR_ZERO_DAMPING = 1.5, 0.005
+#: ambient or forced record, unless its modes explain it: the fit's residual RMS below
+#: ``FLAT_RESIDUAL`` of the record's (a raw ambient record's damped sines leave 0.8 to 0.95 of
+#: it, a lightly damped free decay at 10 dB about 0.3).
+FLAT_RATIO, NEAR_ZERO_DAMPING, FLAT_RESIDUAL = 1.5, 0.005, 0.5
 #: The data pass untouched inside this peak range, else they are scaled by a power of 2.
 _PEAK_RANGE = (2.0**-100, 2.0**100)
 
@@ -224,7 +226,7 @@ def identify_record(y: np.ndarray, dt: float, settings: Settings, progress=None,
         if m_count:
             notes += trap_notes(y, dt, settings, poles, shapes, mpc(shapes), fit["z"],
                                 mode_order, resid, sigma)
-        notes += stationary_notes(y, damp, freq, dt)
+        notes += stationary_notes(y, damp, freq, dt, sigma)
     unc = None
     if settings.uncertainty and ok.any():
         unc = record_uncertainty(fit["fitted"], sigma, poles, resid, dt, settings,
@@ -289,23 +291,30 @@ def offset_notes(z, mean, std, n_samp, unexplained=None) -> list[str]:
 
 
 def stationary_notes(y: np.ndarray, damping: np.ndarray, frequency_hz: np.ndarray,
-                     dt: float) -> list[str]:
+                     dt: float, sigma=None) -> list[str]:
     """A warning when a record identified as a free decay looks stationary and a damping is near 0.
 
     A free decay's envelope falls; a record whose last quarter's RMS is at least its first's
     over :data:`FLAT_RATIO`, identified with a damping ratio below :data:`NEAR_ZERO_DAMPING`,
     is most likely an ambient or forced response, whose damping a free-decay fit does not
     measure (a truly undamped free decay gets the hint too: it says what to do if the record
-    is not one).
+    is not one). A lightly damped free decay decays little over a short record too, but its
+    modes explain it: no warning where the fit's residual (``sigma``, per channel) is below
+    :data:`FLAT_RESIDUAL` of the record's RMS.
     """
     n_samp = y.shape[0]
     d = np.asarray(damping, float)
     if n_samp < 64 or not np.isfinite(d).any() or np.nanmin(d) >= NEAR_ZERO_DAMPING:
         return []
-    quarters = np.array_split(y - y.mean(axis=0), 4)
+    centred = y - y.mean(axis=0)
+    quarters = np.array_split(centred, 4)
     first, last = (float(np.sqrt(np.mean(q * q))) for q in (quarters[0], quarters[-1]))
     if first <= 0 or last < first / FLAT_RATIO:
         return []
+    if sigma is not None:
+        resid = float(np.sqrt(np.sum(np.asarray(sigma, float) ** 2)))
+        if resid < FLAT_RESIDUAL * float(np.sqrt(np.sum(np.mean(centred**2, axis=0)))):
+            return []
     m = int(np.nanargmin(d))
     return [f"mode {m + 1} ({frequency_hz[m]:.5g} Hz) has damping {d[m]:.3g} while the record "
             f"does not decay (RMS of its last quarter {last / first:.2f} times its first's): "
