@@ -24,8 +24,12 @@ QUIET_ONSET, QUIET_RMS, QUIET_MIN = 0.1, 0.03, 10
 #: Samples looked at first for the onset (then eight times as many, until it is found).
 QUIET_HEAD = 2**14
 #: Sample 0 is flagged when it lies this many standard errors off the fit of the modes (and
-#: at least this fraction of the peak, so that rounding in a noise-free record is not).
-FEED_THROUGH_SIGMAS, FEED_THROUGH_REL = 10.0, 1e-6
+#: at least this fraction of the peak, so that rounding in a noise-free record is not), and as
+#: many times the RMS of the residual over the ``FEED_THROUGH_NEXT`` samples after it: where
+#: the order leaves modes out the residual is those modes, largest at the start, and sample 0
+#: lies no farther off the fit than its neighbours (a white residual's standard errors would
+#: call it a direct term on 42 % of under-fitted multi-mode decays).
+FEED_THROUGH_SIGMAS, FEED_THROUGH_REL, FEED_THROUGH_NEXT = 10.0, 1e-6, 16
 #: Frequencies within this relative distance of an integer multiple (2 to 4) of another mode's.
 HARMONIC_TOL = 0.005
 #: Time skew: some mode's MPC below this, phases of at least ``SKEW_PHASE`` (deg) and a linear
@@ -75,7 +79,8 @@ def feed_through(y: np.ndarray, z: np.ndarray, samples: int = 4096) -> dict | No
     dict or None
         ``offset`` (per channel, units of y), ``sigmas`` (per channel, in standard errors) and
         ``channel`` (the largest), where some channel is :data:`FEED_THROUGH_SIGMAS` standard
-        errors and :data:`FEED_THROUGH_REL` of the peak off.
+        errors, as many times the residual's RMS over the next :data:`FEED_THROUGH_NEXT`
+        samples, and :data:`FEED_THROUGH_REL` of the peak off.
     """
     from .shapes import _basis
 
@@ -91,9 +96,11 @@ def feed_through(y: np.ndarray, z: np.ndarray, samples: int = 4096) -> dict | No
     se = sigma * np.sqrt(np.linalg.pinv(a.T @ a)[-1, -1])
     d = coef[-1]
     peak = np.max(np.abs(y), axis=0)
+    near = np.sqrt(np.mean(resid[1:1 + FEED_THROUGH_NEXT] ** 2, axis=0))
     with np.errstate(divide="ignore", invalid="ignore"):
         sig = np.where(se > 0, np.abs(d) / se, np.inf)
-        big = (sig > FEED_THROUGH_SIGMAS) & (np.abs(d) > FEED_THROUGH_REL * peak)
+        big = (sig > FEED_THROUGH_SIGMAS) & (np.abs(d) > FEED_THROUGH_REL * peak) & (
+            np.abs(d) > FEED_THROUGH_SIGMAS * near)
     if not big.any():
         return None
     return {"offset": d, "sigmas": sig, "channel": int(np.argmax(np.where(big, sig, -1)))}
