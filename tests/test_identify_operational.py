@@ -456,6 +456,7 @@ def test_the_command_identifies_a_hammer_test_by_its_force_channel(hammer, tmp_p
     ({"inputs": [0], "method": "ls"}, "method", "era or mstd"),
     ({"inputs": [0], "observer": 2000}, "observer", "too few samples"),
     ({"inputs": [0], "lags": 1}, "lags", "at least 2 Markov parameters"),
+    ({"inputs": [0], "lags": 10**8}, "lags", "at most samples = 3,000 Markov parameters"),
 ])
 def test_bad_ambient_and_forced_arguments_are_one_message(frame, kwargs, name, needle):
     with pytest.raises(ValueError, match=needle) as info:
@@ -481,6 +482,7 @@ def test_bad_ambient_and_forced_arguments_are_one_message(frame, kwargs, name, n
     (["--input", "a", "--markov", "arx"], "--markov"),
     (["--input", "a", "--markov", "fir", "--observer", "4"], "--observer 4: OKID's observer"),
     (["--input", "a", "--observer", "5000"], "--observer 5000"),
+    (["--input", "a", "--lags", "100000000"], "--lags 100000000: at most samples = 3,000"),
     (["--input", "a", "--per-channel"], "--per-channel: a record with --input"),
 ])
 def test_bad_ambient_and_forced_options_exit_2_with_one_message(frame_csv, tmp_path, args,

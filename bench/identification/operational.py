@@ -614,6 +614,9 @@ def run_settings(*, n_samp: int, p: int, names: tuple[str, ...], top: int, metho
     if count < 2:
         raise ParameterError.of("lags", "at least 2 Markov parameters (h_0, the feed-through, "
                                 "is not identified)", shown(count), value=count)
+    if count > n_samp:  # OKID's recursion would go on past what the record holds (and hang)
+        raise ParameterError.of("lags", f"at most samples = {n_samp:,} Markov parameters for a "
+                                f"record of {n_samp:,} samples", shown(count), value=count)
     rows = n_samp - (obs if markov == "okid" else 0)
     coef = (obs + 1) * q + obs * outs if markov == "okid" else count * q
     if rows < coef:
