@@ -531,3 +531,19 @@ def test_a_record_too_short_for_the_order_at_the_default_lags_is_named_as_the_re
     with pytest.raises(ValueError, match="300 samples of 1 channel") as info:
         bench.identify(y, dt=0.1, excitation="ambient", orders=range(2, 202, 2))
     assert info.value.name == "y"
+
+
+def test_an_all_zero_channel_leaves_every_mode_its_energy(frame):
+    # a dead sensor: its residue and its noise are both zero; it adds nothing to a mode's
+    # energy instead of 0 / 0 (NaN for every mode), ambient and free decay alike
+    dead = frame.copy()
+    dead[:, 1] = 0.0
+    live = frame[:, [0, 2]]
+    for kw in ({"excitation": "ambient", "columns": 30}, {}):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", IdentifyWarning)
+            r = bench.identify(dead, dt=0.2, axis=0, channel_axis=1, order=4, **kw)
+            ref = bench.identify(live, dt=0.2, axis=0, channel_axis=1, order=4, **kw)
+        assert np.isfinite(r.energy).all(), (kw, r.energy)
+        if not kw:  # the free-decay fit is per channel: the dead one changes nothing else
+            np.testing.assert_allclose(r.energy, ref.energy, rtol=1e-9)

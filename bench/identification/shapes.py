@@ -156,7 +156,10 @@ def mode_energy(s: np.ndarray, c: np.ndarray, noise_sigma: np.ndarray, dt: float
         t = np.arange(start, min(start + BLOCK, samples)) * dt
         for m in range(len(s)):
             sig = (c[m][None, :] * np.exp(s[m] * t)[:, None]).imag
-            out[m] += np.sum(sig * sig * w2[None, :])
+            # a channel the mode is absent from adds nothing, even with no noise (a dead,
+            # all-zero channel: 0 / 0 would make every mode's energy NaN)
+            with np.errstate(invalid="ignore"):
+                out[m] += np.sum(np.where(sig == 0, 0.0, sig * sig * w2[None, :]))
     return out
 
 
