@@ -201,6 +201,19 @@ def test_a_raw_ambient_record_identified_as_a_free_decay_is_warned_about(two):
         bench.identify(sig.clean(), dt=sig.dt, order=4)  # a free decay: no warning
 
 
+def test_a_lightly_damped_free_decay_that_barely_decays_is_not_called_stationary():
+    # 0.1 % and 0.06 % damping over 10 s: the last quarter's RMS is 0.91 of the first's, but
+    # the two modes explain the record to 1e-4 of its RMS (a raw ambient record: 0.8 or more)
+    t = np.arange(1000) * 0.01
+    w = 2 * np.pi * 2.0
+    y = np.exp(-0.001 * w * t) * (np.cos(w * t) + 0.5 * np.cos(2 * np.pi * 3.3 * t))
+    y += 1e-4 * np.random.default_rng(5).standard_normal(len(t))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", IdentifyWarning)
+        r = bench.identify(y, dt=0.01, order=4)
+    np.testing.assert_allclose(r.damping, [0.001, 0.001 * 2.0 / 3.3], rtol=1e-3)
+
+
 # ------------------------------------------------------------------ the command, ambient
 
 
@@ -452,6 +465,7 @@ def test_the_command_identifies_a_hammer_test_by_its_force_channel(hammer, tmp_p
     ({"inputs": [0], "method": "ls"}, "method", "era or mstd"),
     ({"inputs": [0], "observer": 2000}, "observer", "too few samples"),
     ({"inputs": [0], "lags": 1}, "lags", "at least 2 Markov parameters"),
+    ({"inputs": [0], "lags": 10**8}, "lags", "at most samples = 3,000 Markov parameters"),
 ])
 def test_bad_ambient_and_forced_arguments_are_one_message(frame, kwargs, name, needle):
     with pytest.raises(ValueError, match=needle) as info:
@@ -477,6 +491,7 @@ def test_bad_ambient_and_forced_arguments_are_one_message(frame, kwargs, name, n
     (["--input", "a", "--markov", "arx"], "--markov"),
     (["--input", "a", "--markov", "fir", "--observer", "4"], "--observer 4: OKID's observer"),
     (["--input", "a", "--observer", "5000"], "--observer 5000"),
+    (["--input", "a", "--lags", "100000000"], "--lags 100000000: at most samples = 3,000"),
     (["--input", "a", "--per-channel"], "--per-channel: a record with --input"),
 ])
 def test_bad_ambient_and_forced_options_exit_2_with_one_message(frame_csv, tmp_path, args,
@@ -525,3 +540,19 @@ def test_a_record_too_short_for_the_order_at_the_default_lags_is_named_as_the_re
     with pytest.raises(ValueError, match="300 samples of 1 channel") as info:
         bench.identify(y, dt=0.1, excitation="ambient", orders=range(2, 202, 2))
     assert info.value.name == "y"
+
+
+def test_an_all_zero_channel_leaves_every_mode_its_energy(frame):
+    # a dead sensor: its residue and its noise are both zero; it adds nothing to a mode's
+    # energy instead of 0 / 0 (NaN for every mode), ambient and free decay alike
+    dead = frame.copy()
+    dead[:, 1] = 0.0
+    live = frame[:, [0, 2]]
+    for kw in ({"excitation": "ambient", "columns": 30}, {}):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", IdentifyWarning)
+            r = bench.identify(dead, dt=0.2, axis=0, channel_axis=1, order=4, **kw)
+            ref = bench.identify(live, dt=0.2, axis=0, channel_axis=1, order=4, **kw)
+        assert np.isfinite(r.energy).all(), (kw, r.energy)
+        if not kw:  # the free-decay fit is per channel: the dead one changes nothing else
+            np.testing.assert_allclose(r.energy, ref.energy, rtol=1e-9)
