@@ -111,11 +111,14 @@ def test_committed_ambient_peers_run_is_ours_where_the_algorithm_is():
     where every realisation paired, its paired mean and RMS differences from ssi-cov are within a
     tenth of ssi-cov's spread, and not zero."""
     d = ROOT / "results" / "peers-ambient"
-    cfg = load_config(ROOT / "configs" / "peers-ambient.toml")
-    assert json.loads((d / "manifest.json").read_text())["status"] == "complete"
+    manifest = json.loads((d / "manifest.json").read_text())
+    assert manifest["status"] == "complete"
+    # the study as the run recorded it (loading the config would need every peer installed)
+    sweep, signal, methods = (manifest["config"][k] for k in ("sweep", "signal", "estimate"))
+    realisations = sweep["realisations"]
     s = pd.read_csv(d / "summary.csv").set_index(["snr_db", "columns", "mode"])
-    cells = len(cfg.sweep.snr_db) * len(cfg.sweep.columns) * len(cfg.signal.modes)
-    assert (s.method.value_counts() == cells).all() and set(s.method) == set(cfg.estimate.methods)
+    cells = len(sweep["snr_db"]) * len(sweep["columns"]) * len(signal["modes"])
+    assert (s.method.value_counts() == cells).all() and set(s.method) == set(methods["methods"])
     stats = ("mean_damping", "rms_damping", "mean_frequency_hz", "rms_frequency_hz")
     for peer, ours in (("pyoma2-ssi-dat", "ssi-dat"), ("koma-covssi", "ssi-cov")):
         a, b = s[s.method == peer], s[s.method == ours]
@@ -124,7 +127,7 @@ def test_committed_ambient_peers_run_is_ours_where_the_algorithm_is():
             assert (a[col] - b[col]).abs().max() < 1e-12, (peer, col)
     diff = pd.read_csv(d / "differences.csv").set_index(["snr_db", "columns", "mode"])
     other = diff[(diff.method == "pyoma2-ssi-cov") & (diff.reference == "ssi-cov")]
-    full = other[other.paired == cfg.sweep.realisations]
+    full = other[other.paired == realisations]
     assert len(full) >= cells // 2
     ref = s[s.method == "ssi-cov"].loc[full.index]
     assert (full.diff_mean_damping.abs() < 0.1 * ref.std_damping).all()
