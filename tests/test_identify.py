@@ -725,3 +725,15 @@ def test_a_long_orders_option_is_shown_cut(record):
     res = runner.invoke(app, ["identify", str(path), "--orders", text])
     assert res.exit_code == 2 and "2,002 orders, more than the 2000" in res.output, res.output
     assert len(res.output) < 300
+
+
+@pytest.mark.parametrize(("channels", "line"), [
+    (1, "MSTD, columns 200 (H 200 x 201 per channel)"),
+    (2, "MSTD jointly (2 channels, shared poles), columns 200 (H 200 x 201 per channel)")])
+def test_the_method_line_reads_the_same_for_one_channel_and_several(tmp_path, channels, line):
+    y = SignalModel((Mode(1.0, 1.0, 0.02),), 0.1, 400, "Hz").clean()
+    path = tmp_path / "r.npy"
+    np.save(path, np.column_stack([y * (k + 1) for k in range(channels)]))
+    res = runner.invoke(app, ["identify", str(path), "--dt", "0.1", "--order", "2"])
+    assert res.exit_code == 0, res.output
+    assert res.output.splitlines()[1] == line

@@ -239,6 +239,11 @@ def test_the_command_identifies_an_ambient_record_and_draws_its_spectrum(frame_c
     assert text.exit_code == 0, text.output
     assert "SSI-COV on the correlation functions (lags 1..201) with reference(s) a, b, c" \
         in text.output
+    text = runner.invoke(app, ["identify", str(frame_csv), "--dt", "0.2", "--excitation",
+                               "ambient", "--method", "ssi-dat", "--order", "4"])
+    assert text.exit_code == 0, text.output
+    assert "SSI-DAT on the records' block Hankel matrix (lags 1..201) with reference(s) a, b, " \
+        "c" in text.output
 
 
 def test_the_figure_draws_the_first_singular_value_of_the_psd_matrix(frame):

@@ -214,7 +214,10 @@ def to_text(result, record=None, *, file=None, per_channel: bool = False, show: 
     seq = first.sequence
     if seq is not None and seq["kind"] == "correlations":
         refs = [names[k] for k in seq["references"]]
-        echo(f"{first.method.upper()} on the correlation functions (lags 1..{seq['lags']}) "
+        # SSI-dat projects the records' own block Hankel matrix; the others fit correlations
+        data = ("the records' block Hankel matrix" if first.method == "ssi-dat"
+                else "the correlation functions")
+        echo(f"{first.method.upper()} on {data} (lags 1..{seq['lags']}) "
              f"with reference(s) {', '.join(refs)}, columns {result.columns}")
     elif seq is not None:
         ins = [record.channels[k] if record is not None else f"input {k + 1}"
@@ -224,8 +227,8 @@ def to_text(result, record=None, *, file=None, per_channel: bool = False, show: 
              f"({seq['markov'].upper()}{obs}) from input(s) {', '.join(ins)}, columns "
              f"{result.columns}")
     else:
-        echo(f"{first.method.upper()} {how}, columns {result.columns} "
-             f"(H {n - result.columns} x {result.columns + 1} per channel)".replace("  ", " "))
+        echo(" ".join(filter(None, (first.method.upper(), how))) + f", columns {result.columns} "
+             f"(H {n - result.columns} x {result.columns + 1} per channel)")
     for k, r in enumerate(result.records):
         chans = [names[k]] if per_channel else list(names)
         if per_channel:
